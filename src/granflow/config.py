@@ -56,7 +56,10 @@ class SystemConfig(_Section):
     ``shear``: a box with Lees-Edwards (sliding periodic) images in y, sheared at
     ``shear_rate``: unbounded simple shear."""
 
-    kind: Literal["chute", "box", "couette", "shear"] = "chute"
+    kind: Literal["chute", "box", "couette", "shear"] = Field(
+        "chute", description="geometry: chute (the paper's), box (periodic, no walls), "
+        "couette (two walls) or shear (Lees-Edwards simple shear)"
+    )
     length: float = Field(10.0, gt=0, description="period L along x, in R")
     height: float | None = Field(
         None, gt=0, description="box: period along y; couette: the gap H between walls (R)"
@@ -111,7 +114,10 @@ class WallConfig(_Section):
     ``B``: the centre leaves with the wall's velocity, spin unchanged; ``general``: use
     ``tangential_restitution`` and ``friction``."""
 
-    closure: Literal["A", "B", "general"] = "A"
+    closure: Literal["A", "B", "general"] = Field(
+        "A", description="A: the contact point leaves with the wall's velocity; B: the centre "
+        "does, spin unchanged; general: tangential_restitution b and friction mu"
+    )
     restitution: float = Field(0.8, ge=0, le=1, description="normal restitution eps_w")
     tangential_restitution: float | None = Field(
         None, ge=-1, le=1, description="general closure only: b"
@@ -145,8 +151,10 @@ class WallsConfig(_Section):
     """``bottom`` is the wall at y = 0 (chute, couette); ``top`` the wall at y = H
     (couette only)."""
 
-    bottom: WallConfig = Field(default_factory=WallConfig)
-    top: WallConfig | None = None
+    bottom: WallConfig = Field(default_factory=WallConfig, description="the wall at y = 0")
+    top: WallConfig | None = Field(
+        None, description="couette only: the wall at y = H (default: as the bottom wall)"
+    )
 
 
 class InitialConfig(_Section):
@@ -178,15 +186,19 @@ class InitialConfig(_Section):
         "default 5 for a chute, 0 otherwise"
     )
     spin: float = Field(3.0, ge=0, description="scale of the random spin (sqrt(g/R))")
-    distribution: Literal["uniform", "normal"] = "uniform"
+    distribution: Literal["uniform", "normal"] = Field(
+        "uniform", description="uniform: u, v, spin uniform in [-scale, scale]; normal: "
+        "u, v normal with standard deviation velocity (spin stays uniform)"
+    )
 
 
 class EngineConfig(_Section):
     """Numerical controls of the event loop."""
 
     v_min: float = Field(
-        1e-3, ge=0, description="collapse guard: collisions slower than this are elastic, "
-        "and a disk held on a wall by gravity bounces at least this fast (sqrt(gR))"
+        1e-3, ge=0, description="collapse guard: every collision (pair or wall) separates "
+        "at a normal speed of at least this, g_n' = -max(e g_n, v_min), so a disk held on a "
+        "wall by gravity micro-bounces instead of collapsing (sqrt(gR))"
     )
     tc: float = Field(
         0.0, ge=0, description="TC-model time t_c (sqrt(R/g)); 0 disables it"
