@@ -305,6 +305,9 @@ def _fmt(v: Any) -> str:
 class Sweep:
     """A base config and axes whose product is run.
 
+    Every point is validated here, before any work: a bad value raises :class:`SweepError`
+    naming the axis field and the value.
+
     Parameters
     ----------
     base:
@@ -314,9 +317,6 @@ class Sweep:
         Dotted field name -> list of values, or range table (see :func:`expand_values`).
     name, description:
         Free text, kept in ``sweep.json`` and the dataset's attributes.
-
-    Every point is validated here, before any work: a bad value raises :class:`SweepError`
-    naming the axis field and the value.
     """
 
     def __init__(self, base: Config | Mapping[str, Any] | None = None,
