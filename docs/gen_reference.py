@@ -27,7 +27,7 @@ from typing import Any, Literal
 
 ROOT = Path(__file__).resolve().parent.parent
 TUTORIAL = ROOT / "examples" / "tutorial.ipynb"
-MARKER = re.compile(r"^<!-- gen:([a-z_-]+) -->$", re.M)
+MARKER = re.compile(r"^([ \t]*)<!-- gen:([a-z_-]+) -->$", re.M)
 
 # --------------------------------------------------------------------------- RST -> Markdown
 _ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|attr|data|obj|exc|const):`([^`]+)`")
@@ -396,13 +396,15 @@ GENERATORS = {
 
 
 def expand(markdown: str) -> str:
-    """Replace every ``<!-- gen:NAME -->`` line by the generated block."""
+    """Replace every ``<!-- gen:NAME -->`` line by the generated block (indented as the
+    marker is, so a block can sit inside an admonition)."""
 
     def sub(m: re.Match) -> str:
-        name = m.group(1)
+        indent, name = m.group(1), m.group(2)
         if name not in GENERATORS:
             raise KeyError(f"unknown generated block {name!r} (known: {sorted(GENERATORS)})")
-        return GENERATORS[name]().rstrip("\n")
+        block = GENERATORS[name]().rstrip("\n")
+        return "\n".join(indent + line if line else line for line in block.split("\n"))
 
     return MARKER.sub(sub, markdown)
 

@@ -61,9 +61,42 @@ def fence_doctests(text: str) -> str:
     return "\n".join(out)
 
 
+_TAG = re.compile(r"<(?=[A-Za-z/!?])")
+
+
+def escape_angle_brackets(text: str) -> str:
+    """``<u>`` in a docstring is a mean, not an HTML tag: escape every ``<`` that would
+    open a tag, except in code (backtick spans, fences, doctest lines and the literal block
+    after a ``::``)."""
+    out: list[str] = []
+    fence = literal = False
+    literal_indent = 0
+    for line in text.split("\n"):
+        s = line.strip()
+        indent = len(line) - len(line.lstrip())
+        if s.startswith("```"):
+            fence = not fence
+            out.append(line)
+            continue
+        if fence or s.startswith((">>>", "...")):
+            out.append(line)
+            continue
+        if literal:
+            if not s or indent > literal_indent:
+                out.append(line)
+                continue
+            literal = False
+        if line.rstrip().endswith("::"):
+            literal, literal_indent = True, indent
+        parts = re.split(r"(`+[^`]*`+)", line)
+        out.append("".join(p if p.startswith("`") else _TAG.sub("&lt;", p) for p in parts))
+    return "\n".join(out)
+
+
 def _fix(obj) -> None:
     if obj.docstring is not None:
-        obj.docstring.value = fence_doctests(clean_rst(obj.docstring.value))
+        text = escape_angle_brackets(obj.docstring.value)
+        obj.docstring.value = fence_doctests(clean_rst(text))
     for member in obj.members.values():
         if not member.is_alias:
             _fix(member)

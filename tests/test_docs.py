@@ -147,7 +147,7 @@ def test_every_marker_is_known_and_expanded():
     assert pages
     for page in pages:
         md = page.read_text()
-        for name in G.MARKER.findall(md):
+        for _, name in G.MARKER.findall(md):
             assert name in G.GENERATORS, f"{page.name}: unknown marker gen:{name}"
     md = (DOCS / "configuration.md").read_text()
     out = G.expand(md)
@@ -185,6 +185,9 @@ def test_doctests_are_fenced_for_the_api_pages():
     assert "Examples\n--------\n>>> f(1)" in mod.fence_doctests(params)
     examples = "Examples\n--------\n>>> f(1)\n1"
     assert mod.fence_doctests(examples) == examples
+    text = "nu, <u>, ``<v>`` and::\n\n    <w> = 1\n\nthen <T>."
+    assert mod.escape_angle_brackets(text) == \
+        "nu, &lt;u>, ``<v>`` and::\n\n    <w> = 1\n\nthen &lt;T>."
 
 
 def test_mkdocs_build_strict(tmp_path):
