@@ -50,7 +50,7 @@ from numba import njit
 
 from ..collisions import CLOSURE_TYPE_B, energy_loss, pair_impulse_sep, type_b_impulse
 from .prediction import exit_lower, exit_upper, pair_time
-from .queue import heap_build, heap_update
+from .queue import KERNEL, heap_build, heap_update
 
 INF = math.inf
 
@@ -243,7 +243,7 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
     return best, bj, bkx, bky
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
              ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
              pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
@@ -272,22 +272,18 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
         keep_pair = pj < 0 or pr_pcount[i] == count[pj]
         if periodic_y and geom_f[G_LE_U] != 0.0 and (cy == 0 or cy == ny - 1):
             keep_pair = False  # the sliding image rows are not covered by a partial scan
-    if keep_pair:
+    dx0, dx1, dy0, dy1 = -1, 1, -1, 1
+    if keep_pair:  # only the row or column of cells that has just become adjacent
         if crossed == 0:
-            best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, -1, -1, -1, 1,
-                                       pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
+            dx1 = -1
         elif crossed == 1:
-            best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, 1, 1, -1, 1,
-                                       pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
+            dx0 = 1
         elif crossed == 2:
-            best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, -1, 1, -1, -1,
-                                       pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
+            dy1 = -1
         else:
-            best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, -1, 1, 1, 1,
-                                       pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
-    else:
-        best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, -1, 1, -1, 1,
-                                   pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
+            dy0 = 1
+    best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1,
+                               pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
     tpair = t + best
     if keep_pair:
         pj = pr_partner[i]
@@ -312,7 +308,7 @@ def _grid_x(t, geom_f):
     return geom_f[G_GRID_X0] + geom_f[G_GRID_V] * (t - geom_f[G_GRID_T0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, pr_img,
             ev_time, ev_kind, ev_partner, ev_pcount, ev_img, geom_f, geom_i, walls):
     """Choose i's next event: its stored best pair event, a wall, or a cell crossing."""
@@ -380,6 +376,17 @@ def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, 
         ev_img[i, 1] = pr_img[i, 1]
 
 
+@njit(**KERNEL)
+def _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
+                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed):
+    """:func:`_predict`, out of line (for the rare callers: start-up, Lees-Edwards
+    epochs), so that the event loop holds the only inlined copy."""
+    _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
+             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed)
+
+
 @njit(cache=True, inline="always")
 def _cell_remove(i, cell, head, nxt, prv):
     p = prv[i]
@@ -403,7 +410,7 @@ def _cell_insert(i, c, cell, head, nxt, prv):
     head[c] = i
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _cell_of(x, y, geom_f, geom_i):
     """Cell of a point whose x is already relative to the grid origin."""
     nx = geom_i[G_NX]
@@ -415,7 +422,7 @@ def _cell_of(x, y, geom_f, geom_i):
     return cy * nx + cx
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
             pr_time, pr_partner, pr_pcount, pr_img, heap, where, geom_f, geom_i, walls):
     """Let the cell grid follow the mean flow: set its velocity to the mean u now.
@@ -442,7 +449,7 @@ def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pc
     heap_build(ev_time, heap, where)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _le_reenter(i, t, s, pos, vel, tref, wrap, geom_f, geom_i):
     """Lees-Edwards: particle ``i`` has just left through the top (``s = +1``) or the
     bottom (``s = -1``) and its y was wrapped; move it to the matching image, x shifted by
@@ -464,7 +471,7 @@ def _le_reenter(i, t, s, pos, vel, tref, wrap, geom_f, geom_i):
     return min(max(int(math.floor(x / geom_f[G_WX])), 0), geom_i[G_NX] - 1)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _next_epoch(t, geom_f):
     """Time after ``t`` at which the Lees-Edwards offset next crosses a cell boundary."""
     u = geom_f[G_LE_U]
@@ -485,7 +492,7 @@ def _next_epoch(t, geom_f):
     return tn
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
                ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
                pr_time, pr_partner, pr_pcount, pr_img, heap, where, geom_f, geom_i, walls):
@@ -509,14 +516,14 @@ def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
         _cell_insert(i, _cell_of(xg, pos[i, 1], geom_f, geom_i), cell, head, nxt, prv)
     for i in range(n):
         pr_partner[i] = -1
-        _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
+        _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
     ev_time[n] = _next_epoch(t, geom_f) if geom_i[G_YMODE] == YMODE_PERIODIC else INF
     heap_build(ev_time, heap, where)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls):
     """Largest overlap ``(R_i + R_j) - |r_ij|`` (and wall penetration) at time ``t``, in R.
 
@@ -579,7 +586,7 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
     return worst
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_coll,
             cell, head, nxt, prv, wrap, count,
             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
@@ -630,38 +637,40 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             for k in range(n):
                 cyk = cell[k] // nx
                 if cyk == 0 or cyk == ny - 1:
-                    _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
-                             -1)
+                    _predict_call(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
+                                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
+                                  -1)
                     heap_update(ev_time, heap, where, k)
             ev_time[n] = _next_epoch(te, geom_f)
             heap_update(ev_time, heap, where, n)
             continue
         kind = ev_kind[i]
+        p1 = -1  # the second particle to re-predict (a pair's partner)
+        crossed = -1  # the direction of a cell crossing (partial re-scan), or -1
+        stale = False
         if kind == EV_PAIR:
             j = ev_partner[i]
-            if count[j] != ev_pcount[i]:
-                # re-predict at the stale event's own time (valid: nothing happens before
-                # it), not at the clock, so that where a run was stopped and resumed
-                # cannot change the round-off, and hence the trajectory
-                counters[C_STALE] += 1
-                _predict(i, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                         ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                         pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
-                heap_update(ev_time, heap, where, i)
-                continue
-        if te == t_prev:
-            same_time += 1
-            if same_time > 100000:
-                return 5
+            # a stale event (the partner collided since) is only re-predicted, at its
+            # own time (valid: nothing happens before it), not at the clock, so that
+            # where a run was stopped and resumed cannot change the round-off
+            stale = count[j] != ev_pcount[i]
+        if stale:
+            counters[C_STALE] += 1
         else:
-            same_time = 0
-            t_prev = te
-        clock[0] = te
-        n_ev += 1
-        counters[C_EVENTS] += 1
-        if kind == EV_PAIR:
+            if te == t_prev:
+                same_time += 1
+                if same_time > 100000:
+                    return 5
+            else:
+                same_time = 0
+                t_prev = te
+            clock[0] = te
+            n_ev += 1
+            counters[C_EVENTS] += 1
+        if stale:
+            pass
+        elif kind == EV_PAIR:
             _advance_particle(i, te, pos, vel, tref, gx, gy)
             _advance_particle(j, te, pos, vel, tref, gx, gy)
             ix = ev_img[i, 0] + wrap[j, 0] - wrap[i, 0]
@@ -736,18 +745,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 log[k, L_TC] = tcflag
                 log[k, L_XI] = pos[i, 0]
                 counters[C_LOG] = k + 1
-            _predict(i, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                     ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
-            heap_update(ev_time, heap, where, i)
-            _predict(j, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                     ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
-            heap_update(ev_time, heap, where, j)
-            if regrid > 0 and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0:
-                _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-                        ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, heap,
-                        where, geom_f, geom_i, walls)
+            p1 = j
         elif kind == EV_WALL:
             w = ev_partner[i]
             _advance_particle(i, te, pos, vel, tref, gx, gy)
@@ -808,14 +806,6 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 log[k, L_TC] = tcflag
                 log[k, L_XI] = pos[i, 0]
                 counters[C_LOG] = k + 1
-            _predict(i, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                     ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
-            heap_update(ev_time, heap, where, i)
-            if regrid > 0 and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0:
-                _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-                        ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, heap,
-                        where, geom_f, geom_i, walls)
         else:  # EV_CELL
             d = ev_partner[i]
             c = cell[i]
@@ -854,10 +844,26 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             _cell_remove(i, cell, head, nxt, prv)
             _cell_insert(i, cy * nx + cx, cell, head, nxt, prv)
             counters[C_CELL] += 1
-            _predict(i, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
+            crossed = d
+        # re-predict the particles involved; one call site, so the compiler inlines it
+        k = i
+        for q in range(2):
+            if q == 1:
+                if p1 < 0:
+                    break
+                k = p1
+                crossed = -1
+            _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
                      ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, d)
-            heap_update(ev_time, heap, where, i)
+                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed)
+            heap_update(ev_time, heap, where, k)
+        if stale:
+            continue
+        if (regrid > 0 and kind != EV_CELL
+                and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0):
+            _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
+                    ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, heap,
+                    where, geom_f, geom_i, walls)
         if debug:
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
             if ov > diag[D_MAX_OVERLAP]:

@@ -11,8 +11,15 @@ from __future__ import annotations
 
 from numba import njit
 
+#: Options of the engine's compiled kernels (the ones that are not inlined): cached, and
+#: without numba's reference counting (NRT). The kernels allocate nothing, and with NRT
+#: every inlined helper that takes an array incremented and then decremented its
+#: reference count (atomic operations): ~40 of them per prediction, about 40 % of the
+#: run time of a small chute. A kernel compiled this way must not allocate arrays.
+KERNEL = {"cache": True, "_nrt": False}
 
-@njit(cache=True)
+
+@njit(**KERNEL)
 def heap_build(key, heap, where):
     """Arrange ``heap`` (a permutation of particle indices) as a min-heap on ``key``."""
     n = heap.shape[0]
