@@ -131,25 +131,38 @@ def _model_in(annotation: Any):
     return None
 
 
-def _optional(annotation: Any) -> tuple[Any, bool]:
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        if len(args) < len(typing.get_args(annotation)) and len(args) == 1:
-            return args[0], True
-    return annotation, False
+def _members(annotation: Any) -> tuple[list[Any], bool]:
+    """The members of a union annotation (``X | Y | None``) without ``None``, and whether
+    ``None`` is allowed."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        args = list(typing.get_args(annotation))
+    else:
+        args = [annotation]
+    opt = type(None) in args
+    return [a for a in args if a is not type(None)], opt
+
+
+def _unannotated(member: Any) -> tuple[Any, list[Any]]:
+    """``Annotated[float, Gt(0)]`` (e.g. ``PositiveFloat``) -> ``(float, [Gt(0)])``."""
+    if typing.get_origin(member) is typing.Annotated:
+        base, *meta = typing.get_args(member)
+        return base, meta
+    return member, []
 
 
 _TYPE_NAMES = {float: "float", int: "integer", bool: "boolean", str: "string"}
 
 
 def _type_name(annotation: Any) -> str:
-    base, opt = _optional(annotation)
-    if typing.get_origin(base) is Literal:
-        name = "string"
-    else:
-        name = _TYPE_NAMES.get(base, getattr(base, "__name__", str(base)))
-    return f"{name} or none" if opt else name
+    members, opt = _members(annotation)
+    names: list[str] = []
+    for m in members:
+        base, _ = _unannotated(m)
+        name = "string" if typing.get_origin(base) is Literal else \
+            _TYPE_NAMES.get(base, getattr(base, "__name__", str(base)))
+        if name not in names:
+            names.append(name)
+    return " or ".join(names + (["none"] if opt else []))
 
 
 def _literal(v: Any) -> str:
@@ -168,31 +181,39 @@ def _num(v: float) -> str:
     return f"{v:g}"
 
 
+def _range(base: Any, metadata: list[Any]) -> str:
+    lo = hi = ""
+    for m in metadata:
+        for attr, op in (("gt", "<"), ("ge", "≤")):
+            v = getattr(m, attr, None)
+            if v is not None:
+                lo = f"{_num(v)} {op} "
+        for attr, op in (("lt", "<"), ("le", "≤")):
+            v = getattr(m, attr, None)
+            if v is not None:
+                hi = f" {op} {_num(v)}"
+    if lo and not hi:  # "x > 0" reads better than "0 < x"
+        v, op = lo.split()
+        return f"x {'>' if op == '<' else '≥'} {v}"
+    if lo or hi:
+        return f"{lo}x{hi}"
+    return "any finite" if base is float else "any"
+
+
 def _allowed(info) -> str:
-    base, opt = _optional(info.annotation)
-    if typing.get_origin(base) is Literal:
-        text = ", ".join(_literal(c) for c in typing.get_args(base))
-    elif base is bool:
-        text = "`true`, `false`"
-    else:
-        lo = hi = ""
-        for m in info.metadata:
-            for attr, op in (("gt", "<"), ("ge", "≤")):
-                v = getattr(m, attr, None)
-                if v is not None:
-                    lo = f"{_num(v)} {op} "
-            for attr, op in (("lt", "<"), ("le", "≤")):
-                v = getattr(m, attr, None)
-                if v is not None:
-                    hi = f" {op} {_num(v)}"
-        if lo and not hi:  # "x > 0" reads better than "0 < x"
-            v, op = lo.split()
-            text = f"x {'>' if op == '<' else '≥'} {v}"
+    members, opt = _members(info.annotation)
+    parts = []
+    for m in members:
+        base, meta = _unannotated(m)
+        if typing.get_origin(base) is Literal:
+            parts.append(", ".join(_literal(c) for c in typing.get_args(base)))
+        elif base is bool:
+            parts.append("`true`, `false`")
         else:
-            text = f"{lo}x{hi}" if (lo or hi) else "any"
-        if base in (float, int) and not (lo or hi):
-            text = "any finite" if base is float else "any"
-    return f"{text}, or `\"none\"`" if opt else text
+            parts.append(_range(base, [*meta, *info.metadata]))
+    if opt:
+        parts.append('`"none"`')
+    return ", or ".join(parts)
 
 
 def _default(info) -> str:

@@ -94,6 +94,22 @@ def test_reference_rows_show_type_default_range_unit():
             assert len(re.findall(r"(?<!\\)\|", line)) == 7, line
 
 
+def test_unions_and_annotated_constraints():
+    from pydantic import Field, PositiveFloat
+
+    class M(BaseModel):
+        a: typing.Literal["auto"] | PositiveFloat = "auto"
+        b: float | None = Field(None, ge=0, le=1)
+        c: int = Field(3, ge=1)
+
+    f = M.model_fields
+    assert G._type_name(f["a"].annotation) == "string or float"
+    assert G._allowed(f["a"]) == '`"auto"`, or x > 0'
+    assert G._type_name(f["b"].annotation) == "float or none"
+    assert G._allowed(f["b"]) == '0 ≤ x ≤ 1, or `"none"`'
+    assert G._allowed(f["c"]) == "x ≥ 1" and G._default(f["c"]) == "`3`"
+
+
 def test_defaults_in_the_reference_are_the_schema_defaults():
     text = G.config_reference()
     cfg = Config()
