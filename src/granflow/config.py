@@ -25,7 +25,14 @@ from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    ValidationError,
+    model_validator,
+)
 
 
 class ConfigError(ValueError):
@@ -232,8 +239,12 @@ class MeasureConfig(_Section):
     """Measurement settings for ``granflow run`` (see :mod:`granflow.measure`)."""
 
     strip_width: float = Field(0.25, gt=0, description="width of the depth strips (R)")
-    sample_interval: float = Field(
-        0.05, gt=0, description="simulated time between profile samples (sqrt(R/g))"
+    sample_interval: Literal["auto"] | PositiveFloat = Field(
+        "auto", description="simulated time between profile samples (sqrt(R/g), > 0), or "
+        '"auto": one sample per max(100, N) collisions (at least 200 samples while '
+        "averaging) at the collision rate of an unsampled probe of max(1000, 10 N) "
+        "collisions (at most a tenth of the averaging collisions), re-measured when "
+        "averaging starts"
     )
     until_steady: bool = Field(
         True, description="average only after the steady-state detector ends the transient"

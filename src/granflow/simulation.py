@@ -157,6 +157,18 @@ class Simulation:
             observer.attach(self)
         return observer
 
+    def set_trigger(self, observer: Any, trigger: Trigger | None) -> None:
+        """Give an attached observer a new trigger (``None``: it never fires), scheduled
+        from now."""
+        for a in self._attached:
+            if a.observer is observer:
+                a.trigger = trigger
+                a.next_time = math.inf
+                a.next_count = 2**62
+                self._schedule(a)
+                return
+        raise ValueError(f"set_trigger: {observer!r} is not attached")
+
     def detach(self, observer: Any) -> None:
         self._attached = [a for a in self._attached if a.observer is not observer]
         if not any(getattr(a.observer, "wants_log", False) for a in self._attached):

@@ -205,3 +205,36 @@ def test_progress_fraction_is_of_the_whole_run(tmp_path):
     R.resume(tmp_path, progress=seen.append, observers=[Bomb()], measure=False)
     assert seen and seen[-1].fraction == 1.0
     assert seen[-1].collisions == 30_000
+
+
+class CollisionBomb(Bomb):
+    """Fails once the run has done ``at`` collisions."""
+
+    def fire(self, sim) -> None:
+        if sim.collisions >= self.at:
+            raise RuntimeError("boom")
+
+
+@pytest.mark.parametrize("crash_at", [500, 40_000, 70_000])
+def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, crash_at):
+    """measure.sample_interval = "auto": the interval is chosen from a probe run and chosen
+    again when averaging starts; a crash in the probe (500), in the transient (40,000) or
+    in the averaging window (70,000) and a resume give the uninterrupted run's files."""
+    cfg = Config(run={"collisions": 20_000},
+                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
+                 output={"checkpoint_time": 0.5, "checkpoint_interval": None})
+    ref = R.execute(cfg, tmp_path / "ref", observers=[CollisionBomb()])
+    with pytest.raises(RuntimeError, match="boom"):
+        R.execute(cfg, tmp_path / "a", observers=[CollisionBomb(at=crash_at)])
+    got = R.resume(tmp_path / "a", observers=[CollisionBomb()])
+
+    def same(d):  # as JSON, so that a NaN (no transient end detected) equals a NaN
+        return json.dumps({k: v for k, v in d.items() if "second" not in k}, sort_keys=True)
+
+    assert same(got) == same(ref)
+    _same_checkpoints(tmp_path / "a", tmp_path / "ref")
+    for name in ("profiles.csv", "series.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "ref" / name).read_bytes()
+    # the two intervals: the probe's and the averaging window's, both from measured rates
+    ds = read_checkpoint(tmp_path / "ref").measure
+    assert ds["plan_interval"] > 0 and ds["plan_interval_phase"] > 0

@@ -210,13 +210,14 @@ def test_pending_run_resumes_from_its_checkpoint(tmp_path):
         execute(p.config, out / p.key, observers=[_CrashAt(1.25)])
     assert (out / p.key / "checkpoint.h5").is_file()
     assert run_status(out / p.key) == "pending"
-    ref = execute(p.config, tmp_path / "ref")
+    execute(p.config, tmp_path / "ref")
+    ref = json.loads((tmp_path / "ref" / "summary.json").read_text())  # as written
     r = sweep.run(out, workers=1, gather=False)
     assert r.ok and r.ran == 1
     line = next(ln for ln in (out / "sweep.log").read_text().splitlines() if " done " in ln)
     assert "resumed from its checkpoint" in line
     got = json.loads((out / p.key / "summary.json").read_text())
-    assert deterministic(got) == deterministic(json.loads(json.dumps(ref)))
+    assert deterministic(got) == deterministic(ref)
     pa, pb = _profiles(tmp_path / "ref"), _profiles(out / p.key)
     if pa is not None:
         for v in pa.data_vars:

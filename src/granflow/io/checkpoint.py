@@ -342,6 +342,10 @@ class Checkpoint:
         """Give the observers attached to ``sim`` their saved schedules and accumulators
         (and ``measure`` its :meth:`load_state_dict`). Returns the keys of saved observers
         that found no counterpart (their data is not restored)."""
+        # the measurement first: it may re-set the triggers of the observers it owns
+        if measure is not None and self.measure is not None:
+            if hasattr(measure, "load_state_dict"):
+                measure.load_state_dict(self.measure)
         att = sim._attached
         keys = _keys([_qualname(a.observer) for a in att])
         saved = {r.key: r for r in self.observers}
@@ -354,9 +358,6 @@ class Checkpoint:
                 a.next_count = r.next_count
             if r.state is not None and hasattr(a.observer, "load_state_dict"):
                 a.observer.load_state_dict(r.state)
-        if measure is not None and self.measure is not None:
-            if hasattr(measure, "load_state_dict"):
-                measure.load_state_dict(self.measure)
         return sorted(saved)
 
 

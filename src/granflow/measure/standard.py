@@ -7,9 +7,12 @@
 * a :class:`~granflow.measure.profiles.DepthProfile` (nu, <u>, T, ..., P, chi per strip),
 * a :class:`~granflow.measure.stress.StressProfile` (stress tensor, dissipation, walls),
 
-all sampling every ``measure.sample_interval``, and returns a :class:`ChuteMeasurement`
-(it works for every geometry; the chute is the paper's) whose :meth:`~ChuteMeasurement.run`
-drives the run:
+all sampling every ``measure.sample_interval`` (``"auto"``, the default: one sample per
+``max(100, N)`` collisions, at least 200 in the averaging window, from the collision rate
+of a short unsampled probe run, re-measured when averaging starts; samples are equally
+spaced in time, which is what an unbiased time average needs), and returns a
+:class:`ChuteMeasurement` (it works for every geometry; the chute is the paper's) whose
+:meth:`~ChuteMeasurement.run` drives the run:
 
 ``measure.until_steady = true`` (default)
     1. *transient*: run in chunks, each ending after a quarter of the time so far (at
@@ -29,7 +32,8 @@ drives the run:
        ``run.time``, whichever comes first. The verdict (steady / accelerating /
        decelerating) is the trend test of the mean velocity over this window.
 ``measure.until_steady = false``
-    run ``run.collisions`` / ``run.time`` and average everything (transient included); the
+    run ``run.collisions`` / ``run.time`` and average everything (transient included, the
+    probe of ``sample_interval = "auto"`` excluded); the
     verdict is that of the series after MSER's truncation.
 
 Geometries without gravity normal to the wall (box, couette, shear): ``P`` is the measured
@@ -62,6 +66,17 @@ from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import _F, _F1, PI, _index
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS"]
+
+#: ``measure.sample_interval = "auto"``: one sample per ``max(this, N)`` collisions. With
+#: 40 disks (the paper's case) the error bars of nu, u and T are the same at one sample per
+#: ~70 collisions as at one per 11 (interval 0.05), and the run is twice as fast
+AUTO_COLLISIONS_PER_SAMPLE = 100
+#: ... but at least this many samples in the averaging window
+AUTO_MIN_SAMPLES = 200
+#: ... at the rate measured over an unsampled probe of ``max(this, 10 N)`` collisions (at
+#: most a tenth of the averaging collisions); with ``until_steady = false`` the probe is
+#: the part of ``run.collisions`` that is not averaged
+AUTO_PROBE_COLLISIONS = 1000
 
 #: every variable of profiles.nc: name -> (units, long_name); each also has ``<name>_err``
 DATASET_FIELDS: dict[str, tuple[str, str]] = {
@@ -268,15 +283,21 @@ class ChuteMeasurement:
         self.sim = sim
         self.config = config if config is not None else sim.config
         mc = self.config.measure
-        dt = mc.sample_interval
+        #: the sampling interval (sqrt(R/g)); with ``sample_interval = "auto"`` it is
+        #: ``None`` until a short probe run has measured the collision rate
+        self.interval: float | None = (None if mc.sample_interval == "auto"
+                                       else float(mc.sample_interval))
         self.series = FlowSeries()
         self.profile = DepthProfile.for_simulation(sim, mc.strip_width)
-        self.stress = StressProfile.for_simulation(sim, dt, mc.strip_width, mc.stress_kernel)
+        self.stress = StressProfile.for_simulation(sim, self.interval or 1.0, mc.strip_width,
+                                                   mc.stress_kernel)
         if mc.until_steady:  # nothing but the series until the transient is over
             self.profile.sleep()
             self.stress.sleep()
+        # no trigger (never fires) until the interval is known
+        trig = Periodic(self.interval) if self.interval is not None else None
         self.sampler = sim.attach(StandardSampler(self.series, self.profile, self.stress),
-                                  Periodic(dt))
+                                  trig)
         self.detector = SteadyState(tolerance=mc.steady_tolerance)
         self.phase = "new"
         self._plan: dict[str, Any] = {}
@@ -303,6 +324,21 @@ class ChuteMeasurement:
         if self.phase == "new":
             c0, t0 = sim.collisions, sim.state.time
             self._plan = {"c0": c0, "t0": t0}
+            if self.interval is None:
+                # auto: a short unsampled probe measures the collision rate first
+                probe = max(AUTO_PROBE_COLLISIONS, 10 * sim.state.n)
+                if avg_c is not None:  # a short run: a tenth of it at most
+                    probe = max(1, min(probe, avg_c // 10))
+                self._plan["probe_c"] = c0 + probe
+                if avg_t is not None:
+                    self._plan["probe_t"] = t0 + 0.05 * avg_t
+                self.phase = "probe"
+        if self.phase == "probe":
+            run_to(sim, self._plan["probe_c"], self._plan.get("probe_t"))
+            self._set_interval(self._auto_interval(self._plan["c0"], self._plan["t0"]))
+            self.phase = "new"
+        if self.phase == "new":
+            c0, t0 = self._plan["c0"], self._plan["t0"]
             if mc.until_steady:
                 max_c = mc.max_transient_collisions
                 if max_c is None and avg_c is not None:
@@ -344,6 +380,7 @@ class ChuteMeasurement:
                               p.collisions_per_second, p.wall_seconds))
 
         while self.phase == "transient":
+            self._plan.update(last_c=sim.collisions, last_t=sim.state.time)
             run_to(sim, self._plan["check_c"], self._plan["check_t"], progress=wrap)
             self._detect(self.detector, 0, True)
             # judge stationarity only on a history at least half as long as the window
@@ -365,6 +402,9 @@ class ChuteMeasurement:
                     "transient_collisions": sim.collisions - self._plan["c0"],
                     "transient_time": sim.state.time - self._plan["t0"],
                 }
+                if mc.sample_interval == "auto":  # the rate of the flow as it is now
+                    self._set_interval(self._auto_interval(self._plan["last_c"],
+                                                           self._plan["last_t"]))
                 self.profile.reset_at_next_sample()
                 self.stress.reset_at_next_sample()
                 self.series.mark("averaging")
@@ -378,18 +418,40 @@ class ChuteMeasurement:
             run_to(sim, self._plan["end_c"], self._plan["end_t"], progress=wrap)
             # however few collisions were asked for, average over a few samples at least
             t0 = self._plan.get("avg_t0", self._plan["t0"])
-            t_min = t0 + 4 * self.config.measure.sample_interval
+            t_min = t0 + 4 * self.interval
             if sim.state.time < t_min:
                 run_to(sim, None, t_min, progress=wrap)
             self.phase = "done"
         return self
 
+    def _auto_interval(self, c0: int, t0: float) -> float:
+        """``sample_interval = "auto"``: the interval that gives one sample per
+        ``max(100, N)`` collisions (but at least 200 samples in the averaging window) at
+        the collision rate since ``(c0, t0)``."""
+        sim = self.sim
+        dc = sim.collisions - c0
+        dt = sim.state.time - t0
+        per_sample = max(AUTO_COLLISIONS_PER_SAMPLE, sim.state.n)
+        avg_c = self._targets()[0]
+        if avg_c is not None:
+            per_sample = min(per_sample, max(1, avg_c // AUTO_MIN_SAMPLES))
+        if dc > 0 and dt > 0:
+            return per_sample * dt / dc
+        return max(dt, 1.0) / 20  # (almost) no collisions: 20 samples per span seen
+
+    def _set_interval(self, dt: float) -> None:
+        """Sample every ``dt`` from now on (at now + k dt), and remember it for a resume."""
+        sim = self.sim
+        self.interval = float(dt)
+        self.stress.interval = float(dt)
+        self._plan.update(interval=float(dt), interval_phase=float(sim.state.time))
+        sim.set_trigger(self.sampler, Periodic(float(dt), phase=float(sim.state.time)))
+
     def _schedule_check(self) -> None:
         sim = self.sim
-        mc = self.config.measure
         avg_c, avg_t = self._targets()
         t, c = sim.state.time, sim.collisions
-        dt_min = 20 * mc.sample_interval
+        dt_min = 20 * self.interval
         step_t = max(dt_min, 0.25 * (t - self._plan["t0"]))
         step_c = max(50_000, (avg_c or 0) // 10, (c - self._plan["c0"]) // 4)
         ct, cc = t + step_t, c + step_c
@@ -558,7 +620,7 @@ class ChuteMeasurement:
             "config": self.config.to_toml(),
             "summary": json.dumps(_jsonable(summ)),
             "strip_width": float(self.profile.grid.width),
-            "sample_interval": float(self.config.measure.sample_interval),
+            "sample_interval": float(self.interval or math.nan),
             "n_samples": int(self.profile.n_samples),
             "averaging_time": float(self.stress.duration),
             "steady_state": summ["steady_state"],
@@ -626,6 +688,12 @@ class ChuteMeasurement:
         self.phase = str(d["phase"])
         self._plan = {k[5:]: v for k, v in d.items() if k.startswith("plan_")}
         self.transient = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
+        if "interval" in self._plan:  # the interval an auto run chose (and its phase)
+            dt = float(self._plan["interval"])
+            self.interval = dt
+            self.stress.interval = dt
+            self.sim.set_trigger(self.sampler,
+                                 Periodic(dt, phase=float(self._plan["interval_phase"])))
 
 
 def _jsonable(x: Any) -> Any:
