@@ -171,6 +171,35 @@ def _le_offset(t, geom_f, geom_i):
 
 
 @njit(cache=True, inline="always")
+def _wrap_row(ncy, ny, periodic_y):
+    """A neighbouring cell row: ``(row, image, inside)``; ``image`` is -1 / +1 for a row
+    seen through the periodic boundary below / above, ``inside`` is false for a row
+    beyond a wall or the open top."""
+    if periodic_y:
+        if ncy < 0:
+            return ncy + ny, -1, True
+        if ncy >= ny:
+            return ncy - ny, 1, True
+        return ncy, 0, True
+    return ncy, 0, 0 <= ncy < ny
+
+
+@njit(cache=True, inline="always")
+def _wrap_column(ncx, nx):
+    """``(ncx mod nx, floor(ncx / nx))`` for a cell column a few cells outside the grid,
+    by steps: an integer division costs tens of cycles, and this runs for every cell of
+    every scan."""
+    ixc = 0
+    while ncx < 0:
+        ncx += nx
+        ixc -= 1
+    while ncx >= nx:
+        ncx -= nx
+        ixc += 1
+    return ncx, ixc
+
+
+@njit(cache=True, inline="always")
 def _image_row(iy, sc, dx0, dx1):
     """Cell-offset range to scan in a row of images ``iy`` (Lees-Edwards): the image row
     is shifted by ``iy * dr``; the range covers the current offset epoch and the ones
@@ -207,16 +236,8 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
         dr, m, sc = _le_offset(t, geom_f, geom_i)
     ule = geom_f[G_LE_U]
     for dcy in range(dy0, dy1 + 1):
-        ncy = cy + dcy
-        iy = 0
-        if periodic_y:
-            if ncy < 0:
-                ncy += ny
-                iy = -1
-            elif ncy >= ny:
-                ncy -= ny
-                iy = 1
-        elif ncy < 0 or ncy >= ny:
+        ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
+        if not inside:
             continue
         lo = dx0
         hi = dx1
@@ -224,8 +245,7 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
             lo, hi = _image_row(iy, sc, dx0, dx1)
         for dcx in range(lo, hi + 1):
             ncx = cx + dcx
-            ixc = ncx // nx
-            ncx -= ixc * nx
+            ncx, ixc = _wrap_column(ncx, nx)
             shx = ixc * lx + iy * dr
             shv = iy * ule
             j = head[ncy * nx + ncx]
@@ -554,16 +574,8 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
         cx = cell[i] % nx
         cy = cell[i] // nx
         for dcy in range(-1, 2):
-            ncy = cy + dcy
-            iy = 0
-            if periodic_y:
-                if ncy < 0:
-                    ncy += ny
-                    iy = -1
-                elif ncy >= ny:
-                    ncy -= ny
-                    iy = 1
-            elif ncy < 0 or ncy >= ny:
+            ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
+            if not inside:
                 continue
             lo = -1
             hi = 1
@@ -571,8 +583,7 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
                 lo, hi = _image_row(iy, sc, -1, 1)
             for dcx in range(lo, hi + 1):
                 ncx = cx + dcx
-                ixc = ncx // nx
-                ncx -= ixc * nx
+                ncx, ixc = _wrap_column(ncx, nx)
                 shx = ixc * lx + iy * dr
                 j = head[ncy * nx + ncx]
                 while j >= 0:
