@@ -219,15 +219,9 @@ def test_reproduce_rejects_unknown_paper(tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_quick(tmp_path):
-    """``--quick`` as a user runs it: every case, two seeds, a complete report (a few
-    minutes on a loaded 2-core machine; CI, with GRANFLOW_SLOW_SCALE < 1, relies on
-    test_reproduce_tiny instead)."""
-    import os
-
+    """``--quick`` as a user runs it: every case, two seeds, a complete report (16 s on
+    an idle 2-core machine; CI runs it too)."""
     from granflow.reproduce import reproduce
-
-    if float(os.environ.get("GRANFLOW_SLOW_SCALE", "1")) < 1:
-        pytest.skip("bounded CI run: the same code path is covered by test_reproduce_tiny")
 
     res = reproduce("campbell1985", tmp_path / "q", quick=True, echo=lambda s: None)
     _check_report(tmp_path / "q")
