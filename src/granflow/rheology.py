@@ -307,6 +307,34 @@ class StressProfile:
         self._pending = self._zero_pending()
         self._cache.clear()
 
+    # -- checkpointing (the protocol of :mod:`granflow.io.checkpoint`) ----------------
+    def state_dict(self) -> dict[str, Any]:
+        """The accumulated block sums (``blocks_*``), the sums since the last sample
+        (``pending_*``) and the last sample's time. The geometry is rebuilt by
+        :meth:`attach`; restore into an observer built with the same arguments."""
+        if self._geo is None:
+            raise RuntimeError("StressProfile.state_dict: not attached")
+        d = self._blocks.state_dict("blocks_")
+        d.update({f"pending_{k}": np.array(v, dtype=float) for k, v in self._pending.items()})
+        d["t_last"] = float(self._t_last)
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned (after :meth:`attach`)."""
+        if self._geo is None:
+            raise RuntimeError("StressProfile.load_state_dict: attach it first")
+        pending = self._zero_pending()
+        for k, z in pending.items():
+            v = np.array(d[f"pending_{k}"], dtype=float)
+            if v.shape != z.shape:
+                raise ValueError(f"StressProfile.load_state_dict: pending_{k} has shape "
+                                 f"{v.shape}, this profile {z.shape} (other strips or walls?)")
+            pending[k] = v
+        self._blocks.load_state_dict(d, "blocks_")
+        self._pending = pending
+        self._t_last = float(d["t_last"])
+        self._cache.clear()
+
     # -- estimators --------------------------------------------------------------------
     def _jk(self, key, fn):
         if key not in self._cache:
@@ -646,6 +674,33 @@ class SimpleShear:
         self._pending = {"coll": np.zeros(4), "diss": 0.0, "ncoll": 0.0}
         self._cache.clear()
 
+    def state_dict(self) -> dict[str, Any]:
+        """The accumulated block sums (``blocks_*``), the sums since the last sample
+        (``pending_*``) and the last sample's time (the geometry is rebuilt by
+        :meth:`attach`)."""
+        if self._geo is None:
+            raise RuntimeError("SimpleShear.state_dict: not attached")
+        p = self._pending
+        d = self._blocks.state_dict("blocks_")
+        d.update({"pending_coll": np.array(p["coll"], dtype=float),
+                  "pending_diss": float(p["diss"]), "pending_ncoll": float(p["ncoll"]),
+                  "t_last": float(self._t_last)})
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned (after :meth:`attach`)."""
+        if self._geo is None:
+            raise RuntimeError("SimpleShear.load_state_dict: attach it first")
+        coll = np.array(d["pending_coll"], dtype=float)
+        if coll.shape != (4,):
+            raise ValueError(f"SimpleShear.load_state_dict: pending_coll has shape "
+                             f"{coll.shape}, expected (4,)")
+        self._blocks.load_state_dict(d, "blocks_")
+        self._pending = {"coll": coll, "diss": float(d["pending_diss"]),
+                         "ncoll": float(d["pending_ncoll"])}
+        self._t_last = float(d["t_last"])
+        self._cache.clear()
+
     def _stress(self, s):
         """Pi in rho_p g R."""
         a = self._geo["area"] * self._geo["rho_p"]
@@ -871,6 +926,45 @@ class EnergyBalance:
 
     def fire(self, sim: Simulation) -> None:  # no trigger; kept for the protocol
         pass
+
+    def state_dict(self) -> dict[str, Any]:
+        """The reference energies at attachment, the sums so far and, for Lees-Edwards,
+        the reconstructed flights (``tl``, ``y``, ``cx``, ``cy``) and their sums
+        (``acc``)."""
+        if self._sim is None:
+            raise RuntimeError("EnergyBalance.state_dict: not attached")
+        d: dict[str, Any] = {"t0": float(self._t0), "k0": float(self._k0),
+                             "v0": float(self._v0), "wall_work": float(self._wall_work),
+                             "diss": float(self._diss), "lees_edwards": bool(self._le)}
+        if self._le:
+            d.update({"tl": self._tl.copy(), "y": self._y.copy(), "cx": self._cx.copy(),
+                      "cy": self._cy.copy(), "acc": self._acc.copy(),
+                      "kc0": float(self._kc0)})
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned (after :meth:`attach`)."""
+        if self._sim is None:
+            raise RuntimeError("EnergyBalance.load_state_dict: attach it first")
+        if bool(d["lees_edwards"]) != self._le:
+            raise ValueError("EnergyBalance.load_state_dict: the saved balance is of another "
+                             "geometry (Lees-Edwards or not)")
+        if self._le:
+            n = self._sim.state.n
+            arrs = {k: np.array(d[k], dtype=float) for k in ("tl", "y", "cx", "cy", "acc")}
+            for k, a in arrs.items():
+                want = (6,) if k == "acc" else (n,)
+                if a.shape != want:
+                    raise ValueError(f"EnergyBalance.load_state_dict: {k} has shape "
+                                     f"{a.shape}, expected {want}")
+            self._tl, self._y, self._cx, self._cy, self._acc = (
+                arrs["tl"], arrs["y"], arrs["cx"], arrs["cy"], arrs["acc"])
+            self._kc0 = float(d["kc0"])
+        self._t0 = float(d["t0"])
+        self._k0 = float(d["k0"])
+        self._v0 = float(d["v0"])
+        self._wall_work = float(d["wall_work"])
+        self._diss = float(d["diss"])
 
     def terms(self) -> EnergyTerms:
         """The balance now (call between runs)."""

@@ -181,17 +181,55 @@ class Blocks:
         self.units = 0
         self.per_block = 1
 
-    def state_dict(self) -> dict[str, Any]:
-        return {"max_blocks": self.max_blocks, "per_block": self.per_block,
-                "units": self.units, "closed": [dict(b) for b in self.closed],
-                "open": dict(self.open)}
+    # -- checkpointing (the protocol of :mod:`granflow.io.checkpoint`) ----------------
+    def state_dict(self, prefix: str = "") -> dict[str, Any]:
+        """A flat dict (keys start with ``prefix``): the counters, each sum of the closed
+        blocks stacked into one array ``closed_<key>`` of shape ``(blocks, *shape)`` (with
+        ``closedhas_<key>``, which blocks have that key, when some do not) and the open
+        block's sums as ``open_<key>``. Only reads."""
+        d: dict[str, Any] = {f"{prefix}max_blocks": int(self.max_blocks),
+                             f"{prefix}per_block": int(self.per_block),
+                             f"{prefix}units": int(self.units),
+                             f"{prefix}nclosed": len(self.closed)}
+        keys = sorted(set().union(*(b.keys() for b in self.closed))) if self.closed else []
+        for k in keys:
+            has = np.array([k in b for b in self.closed])
+            vals = [np.asarray(b[k], dtype=float) for b in self.closed if k in b]
+            if len({v.shape for v in vals}) > 1:
+                raise ValueError(f"Blocks.state_dict: the blocks' {k!r} sums differ in shape")
+            ref = vals[0]
+            d[f"{prefix}closed_{k}"] = np.stack(
+                [np.asarray(b[k], dtype=float) if k in b else np.zeros_like(ref)
+                 for b in self.closed])
+            if not has.all():
+                d[f"{prefix}closedhas_{k}"] = has
+        for k, v in self.open.items():
+            d[f"{prefix}open_{k}"] = np.array(v, dtype=float)
+        return d
 
-    def load_state_dict(self, d: dict[str, Any]) -> None:
-        self.max_blocks = int(d["max_blocks"])
-        self.per_block = int(d["per_block"])
-        self.units = int(d["units"])
-        self.closed = [{k: np.asarray(v) for k, v in b.items()} for b in d["closed"]]
-        self.open = {k: np.asarray(v) for k, v in d["open"].items()}
+    def load_state_dict(self, d: dict[str, Any], prefix: str = "") -> None:
+        """Restore what :meth:`state_dict` (with the same ``prefix``) returned."""
+        self.max_blocks = int(d[f"{prefix}max_blocks"])
+        self.per_block = int(d[f"{prefix}per_block"])
+        self.units = int(d[f"{prefix}units"])
+        n = int(d[f"{prefix}nclosed"])
+        closed: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
+        pc, ph, po = f"{prefix}closed_", f"{prefix}closedhas_", f"{prefix}open_"
+        for key, v in d.items():
+            if not key.startswith(pc):
+                continue
+            k = key[len(pc):]
+            a = np.asarray(v, dtype=float)
+            if a.shape[:1] != (n,):
+                raise ValueError(f"Blocks.load_state_dict: {key!r} holds {a.shape[:1]} "
+                                 f"blocks, expected {n}")
+            has = np.asarray(d.get(ph + k, np.ones(n, dtype=bool)), dtype=bool)
+            for i in range(n):
+                if has[i]:
+                    closed[i][k] = np.array(a[i])
+        self.closed = closed
+        self.open = {key[len(po):]: np.array(v, dtype=float) for key, v in d.items()
+                     if key.startswith(po)}
 
 
 def _ro(a) -> np.ndarray:
@@ -753,6 +791,46 @@ class CollisionStatistics:
         return _ro(np.diff(cdf) / np.diff(e))
 
     # -- persistence -------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything accumulated, for a checkpoint (:mod:`granflow.io.checkpoint`): the
+        stored collision records and velocity samples, their counts, the time span and
+        ``truncated``. The settings (strips, bins, ranges, ``mean_flow``, ...) are the
+        constructor's: restore into an observer built with the same arguments. Only
+        reads."""
+        if len(self._rec) > 1:  # as _records() does: the same rows, one array
+            self._rec = [np.concatenate(self._rec)]
+        if len(self._smp) > 1:
+            self._smp = [np.concatenate(self._smp)]
+        rec = self._rec[0] if self._rec else np.zeros((0, 4), dtype=np.float32)
+        smp = self._smp[0] if self._smp else np.zeros((0, 4))
+        nan = math.nan
+        return {"records": rec, "nrec": int(self._nrec), "samples": smp,
+                "nsmp": int(self._nsmp), "nsamples": int(self._nsamples),
+                "t0": nan if self._t0 is None else float(self._t0),
+                "t1": nan if self._t1 is None else float(self._t1),
+                "truncated": bool(self.truncated),
+                "regions": -1 if self._regions is None else int(self._regions.n)}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned (after :meth:`attach`, if attached:
+        the geometry comes from the simulation)."""
+        n = int(d["regions"])
+        if n >= 0 and self._regions is not None and self._regions.n != n:
+            raise ValueError(f"CollisionStatistics.load_state_dict: the saved data has {n} "
+                             f"regions, this observer {self._regions.n} (other strips?)")
+        rec = np.array(d["records"], dtype=np.float32).reshape(-1, 4)
+        smp = np.array(d["samples"], dtype=float).reshape(-1, 4)
+        self._rec = [rec] if len(rec) else []
+        self._nrec = int(d["nrec"])
+        self._smp = [smp] if len(smp) else []
+        self._nsmp = int(d["nsmp"])
+        self._nsamples = int(d["nsamples"])
+        t0, t1 = float(d["t0"]), float(d["t1"])
+        self._t0 = None if math.isnan(t0) else t0
+        self._t1 = None if math.isnan(t1) else t1
+        self.truncated = bool(d["truncated"])
+        self._cache.clear()
+
     def summary(self) -> dict[str, Any]:
         """Scalars for a run's summary (per region lists)."""
         out: dict[str, Any] = {}
