@@ -24,6 +24,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import tomli_w
 from pydantic import (
     BaseModel,
@@ -45,14 +46,27 @@ NONE = "none"
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False,
+                              strict=True)
 
     @model_validator(mode="before")
     @classmethod
     def _none_strings(cls, data: Any) -> Any:
+        # "none" means None; numpy scalars (a sweep's np.arange, say) become Python ones,
+        # since the schema is strict: no bool for an int, no "30" or 30.0 for an int, no
+        # string for a number
         if isinstance(data, dict):
-            return {k: (None if v == NONE else v) for k, v in data.items()}
+            return {k: (None if isinstance(v, str) and v == NONE
+                        else v.item() if isinstance(v, np.generic) else v)
+                    for k, v in data.items()}
         return data
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        # assignments are validated too (validate_assignment); say so as a ConfigError
+        try:
+            super().__setattr__(name, value)
+        except ValidationError as err:
+            raise ConfigError(_format(err, f"{type(self).__name__}.")) from None
 
 
 class SystemConfig(_Section):
@@ -483,10 +497,10 @@ def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _format(err: ValidationError) -> str:
+def _format(err: ValidationError, prefix: str = "") -> str:
     lines = ["invalid configuration:"]
     for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"])
+        loc = prefix + ".".join(str(p) for p in e["loc"])
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             lines.append(f"  {loc}: unknown key (not a field of this section)")
