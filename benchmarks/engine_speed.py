@@ -63,10 +63,39 @@ def start_times() -> tuple[float, float]:
     return cold, warm
 
 
+def scaling() -> None:
+    """Cost per event of the elastic box at nu = 0.5 against N, with the size of the
+    per-particle data (State + EngineArrays, in bytes per particle, summed over the
+    arrays): where it outgrows the core's cache the cost rises, since events happen at
+    random places and each one reads some twenty arrays of its particles."""
+    print(f"{'box N':>8} {'data (MiB)':>11} {'events/s':>11} {'us/event':>9}")
+    for side in (32, 64, 100, 141, 200, 317):
+        cfg = Config(system={"kind": "box", "solid_fraction": 0.5},
+                     initial={"rows": side, "columns": side},
+                     collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+                     engine={"v_min": 0.0})
+        sim = Simulation(cfg)
+        sim.run(collisions=5 * side * side)
+        nbytes = sum(a.nbytes for a in (sim.state.pos, sim.state.vel, sim.state.spin,
+                                        sim.state.radius, sim.state.mass, sim.state.inertia,
+                                        sim.state.species, sim.state.tref, sim.state.wrap))
+        nbytes += sum(a.nbytes for a in sim.engine.as_dict().values()
+                      if a.ndim and a.shape[0] in (sim.state.n, sim.state.n + 1))
+        best = 0.0
+        for _ in range(4):
+            e0 = sim.counters["events"]
+            t0 = time.perf_counter()
+            sim.run(collisions=300_000)
+            best = max(best, (sim.counters["events"] - e0) / (time.perf_counter() - t0))
+        print(f"{side * side:>8} {nbytes / 2**20:>11.1f} {best:>11.4g} {1e6 / best:>9.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="5x shorter runs")
     ap.add_argument("--no-start", action="store_true", help="skip the cold/warm start timing")
+    ap.add_argument("--scaling", action="store_true",
+                    help="also: cost per event against N for the elastic box (memory)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}; one core per run")
@@ -81,6 +110,8 @@ def main() -> None:
         print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
               f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
               f" {d['events'] / coll:>11.2f}   (x{us / base:.2f} of a)")
+    if args.scaling:
+        scaling()
     if not args.no_start:
         cold, warm = start_times()
         print(f"start-up (1000 collisions, fresh process): cold cache {cold:.1f} s, "
