@@ -226,3 +226,31 @@ def test_reproduce_quick(tmp_path):
     res = reproduce("campbell1985", tmp_path / "q", quick=True, echo=lambda s: None)
     _check_report(tmp_path / "q")
     assert res["meta"]["mode"] == "quick"
+
+
+def test_seeds_that_arrest_are_told_apart_from_the_one_that_flows(tmp_path):
+    """eps_w = 1: two of three 30 deg seeds crystallize (u_mean ~3 vs ~69) and the trend test
+    calls them steady; the analysis relabels them 'arrested' and compares the flowing one.
+    An accelerating seed that is only slower is left alone."""
+    from granflow.reproduce.campbell1985.analysis import _mark_arrested
+    from granflow.reproduce.data import Run, group_runs
+
+    y = (np.arange(8) + 0.5) * 2.0
+    nu = np.full(8, 0.5)
+
+    def run(seed, u, state):
+        p = _profile(y, nu=nu, n=nu, u=np.full(8, u), v=np.zeros(8), omega=np.zeros(8),
+                     T=np.ones(8), Tuu=np.ones(8), Tvv=np.ones(8), P=np.ones(8))
+        return Run("c", seed, tmp_path, {"state": state}, p, None)
+
+    runs = [run(1, 3.1, "steady"), run(2, 68.6, "steady"), run(3, 3.5, "steady"),
+            run(4, 10.0, "accelerating")]
+    _mark_arrested(runs, 0.5)
+    assert [r.state for r in runs] == ["arrested", "steady", "arrested", "accelerating"]
+    assert "3.1 vs 68.6" in runs[0].summary["error"]
+    state, used = group_runs(runs)  # the flowing group, though smaller
+    assert state in ("steady", "accelerating") and len(used) == 1
+    # seeds that agree are left alone
+    same = [run(1, 60.0, "steady"), run(2, 68.6, "steady")]
+    _mark_arrested(same, 0.5)
+    assert [r.state for r in same] == ["steady", "steady"]

@@ -7,10 +7,10 @@ and ``<name>`` / ``<name>_err`` variables, ``summary.json``), so profiles writte
 :mod:`granflow.measure` and by the stop-gap :mod:`granflow.reproduce.profiles` read the same.
 
 Combining seeds: runs that ended in the same state (steady / accelerating / decelerating /
-jammed / failed) form groups; the case's profile is the mean over the runs of the largest
-group that has profiles (ties: flowing states first). Its standard error per strip is the
-larger of the propagated per-run errors, ``sqrt(sum err_i^2) / n``, and the seed-to-seed
-scatter, ``std / sqrt(n)`` (n >= 2).
+jammed / arrested / failed) form groups; the case's profile is the mean over the runs of the
+largest flowing group that has profiles (if none flowed: the largest group with profiles).
+Its standard error per strip is the larger of the propagated per-run errors,
+``sqrt(sum err_i^2) / n``, and the seed-to-seed scatter, ``std / sqrt(n)`` (n >= 2).
 
 Coarsening (:func:`coarsen`): strips merged into bins of ``width`` (default one diameter,
 2 R, which averages over the layering of the disks): ``nu`` and ``n`` are means; the
@@ -186,7 +186,9 @@ def group_runs(runs: list[Run]) -> tuple[str, list[Run]]:
     for r in runs:
         groups.setdefault(r.state, []).append(r)
     with_prof = {k: [r for r in v if r.profile is not None] for k, v in groups.items()}
-    cands = [(len(v), k in FLOWING, k) for k, v in with_prof.items() if v]
+    # a flowing group first (the paper's findings are about flows; the report lists every
+    # seed's state), then the largest
+    cands = [(k in FLOWING, len(v), k) for k, v in with_prof.items() if v]
     if not cands:
         best = max(groups, key=lambda k: (len(groups[k]), k in FLOWING)) if groups else "missing"
         return best, []

@@ -155,6 +155,39 @@ class CaseResult:
         return s
 
 
+#: a flowing seed whose mean velocity is below this fraction of another seed's of the same
+#: case ended in a different state (see :func:`_mark_arrested`)
+ARRESTED_FRACTION = 1.0 / 3.0
+
+
+def _mark_arrested(runs: list[Run], k: float) -> None:
+    """Seeds of one case can end in different states: at eps_w = 1 two of three 30 deg
+    seeds crystallize into a dense block that hardly moves (u_mean ~3 against ~69, 10^4
+    collisions per disk per unit time), which the jam watchdog does not catch (an elastic
+    floor needs no velocity floor) and the trend test calls "steady". Averaging them with
+    the seed that flows would describe neither. A run that counts as flowing but whose
+    u_mean is below ``ARRESTED_FRACTION`` of the fastest seed's is relabelled
+    ``arrested`` (in memory; its files are untouched), with a note saying why; an
+    accelerating run never is (runs from different starts accelerate at different paces)."""
+    um: dict[int, float] = {}
+    for r in runs:
+        if r.state in FLOWING and r.profile is not None:
+            v = metrics(coarsen(r.profile, 2.0, k)).get("u_mean", (math.nan, math.nan))[0]
+            if np.isfinite(v):
+                um[id(r)] = abs(v)
+    if len(um) < 2:
+        return
+    top = max(um.values())
+    for r in runs:
+        v = um.get(id(r))
+        # an accelerating run is not arrested, only slower (it started slower)
+        if v is not None and v < ARRESTED_FRACTION * top and r.state != "accelerating":
+            r.summary["state_before_comparison"] = r.state
+            r.summary["state"] = "arrested"
+            r.summary["error"] = (f"u_mean {v:.3g} vs {top:.3g} in another seed: a dense, "
+                                  "almost static state")
+
+
 class Analysis:
     """All cases of a reproduction directory ``out`` (runs under ``out/runs``)."""
 
@@ -172,9 +205,10 @@ class Analysis:
             if c.name not in by_case:
                 continue
             rs = by_case[c.name]
+            k = float(c.config(1).particles.inertia_factor)
+            _mark_arrested(rs, k)
             state, used = group_runs(rs)
             prof = combine(used)
-            k = float(c.config(1).particles.inertia_factor)
             p1 = coarsen(prof, 1.0, k) if prof is not None else None
             p2 = coarsen(prof, 2.0, k) if prof is not None else None
             seed_m = [metrics(coarsen(r.profile, 2.0, k)) for r in used]

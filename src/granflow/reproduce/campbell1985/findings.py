@@ -357,7 +357,19 @@ def eps_w(an: Analysis) -> Finding:
         de = max(abs(e.value("u_mean") - um[1]) for e in ep) / abs(um[1])
         f.measured += f"; for comparison eps_p 0.4/0.8 change u_mean by up to {100 * de:.0f} %"
     f.verdict = AGREE if du <= 0.10 and dn <= 0.05 else DISAGREE
+    f.why = _outcomes(cs)
     return f
+
+
+def _outcomes(cs: list[CaseResult]) -> str:
+    """A note on the cases whose seeds ended in different states, and which were used."""
+    notes = []
+    for c in cs:
+        if c.mixed():
+            st = ", ".join(f"{k} {v}" for k, v in sorted(c.states().items()))
+            notes.append(f"{c.name}: the seeds ended in different states ({st}); only the "
+                         f"{c.state} ones ({len(c.used)}) are compared")
+    return "; ".join(notes)
 
 
 def depth(an: Analysis) -> Finding:
