@@ -83,6 +83,27 @@ def test_round_trip_is_bit_identical(tmp_path):
     assert [x.next_count for x in a._attached] == [x.next_count for x in b._attached]
 
 
+def test_checkpoint_with_int64_index_arrays_resumes(tmp_path):
+    """Checkpoints written before the engine's index arrays became int32 hold them as
+    int64: they are taken (the values fit) and the run goes on bit for bit; an index that
+    does not fit is refused with the field's name."""
+    a = Simulation(CFG)
+    a.run(collisions=3_000)
+    ck = read_checkpoint(save_checkpoint(tmp_path / "c.h5", a))
+    assert ck.engine["cell"].dtype == np.int32  # as written now
+    for k in ("cell", "nxt", "prv", "heap", "where", "ev_img", "pr_partner"):
+        ck.engine[k] = ck.engine[k].astype(np.int64)  # as an older granflow wrote them
+    b = ck.simulation(CFG)
+    assert b.engine.cell.dtype == np.int32
+    _same_sim(a, b)
+    a.run(collisions=4_000)
+    b.run(collisions=4_000)
+    _same_sim(a, b)
+    ck.engine["cell"] = ck.engine["cell"] + 2**40
+    with pytest.raises(CheckpointError, match="engine.cell"):
+        ck.simulation(CFG)
+
+
 def test_checkpoint_contents_and_info(tmp_path):
     sim = Simulation(CFG)
     sim.run(collisions=1000)

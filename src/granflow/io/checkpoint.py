@@ -330,6 +330,13 @@ class Checkpoint:
     def _copy_into(self, what: str, dest: np.ndarray, src: np.ndarray) -> None:
         if src is None:
             raise CheckpointError(f"{self.path}: {what} is missing")
+        lim = np.iinfo(dest.dtype) if dest.dtype.kind == "i" else None
+        if (lim is not None and src.dtype.kind == "i" and dest.shape == src.shape
+                and src.size and lim.min <= src.min() and src.max() <= lim.max):
+            # an index array saved with another integer width (the engine's index arrays
+            # were int64 before they became int32): the values fit, so take them
+            dest[...] = src
+            return
         if dest.shape != src.shape or dest.dtype != src.dtype:
             raise CheckpointError(
                 f"{self.path}: {what} has shape {src.shape} ({src.dtype}) in the checkpoint "
