@@ -2,8 +2,9 @@
 of the state (kinetic part) and from every collision record (collisional part).
 
 Sign and naming: ``sigma`` is the momentum flux, compressive positive,
-``sigma_ab = (1/A) [sum m u'_a u'_b + sum_collisions r_a P_b]`` as PHYSICS.md writes it
-(``r`` the line of centres, ``P`` the impulse on the particle at its end); ``sigma_xy`` is
+``sigma_ab = (1/A) [sum m u'_a u'_b + sum_collisions r_b P_a]`` (``r`` the line of
+centres, ``P`` the impulse on the particle at its end; PHYSICS.md writes ``r_a P_b``, which
+with its own words for ``sigma_xy`` below swaps ``sigma_xy`` and ``sigma_yx``); ``sigma_xy`` is
 the flux of x momentum through the surfaces of constant y (the shear stress on the
 wall-parallel planes), ``sigma_yx`` the flux of y momentum through surfaces of constant x
 (different from ``sigma_xy`` for rough disks, whose contact forces are not central). In
@@ -13,7 +14,7 @@ so with this (only consistent) sign convention ``sigma_xy < 0`` and ``-sigma_xy 
 sigma_yy = tan(alpha)``. (PHYSICS.md's "sigma_xy = sin(alpha) int nu" is the magnitude;
 its sign contradicts its own definition of sigma.)
 
-* **collisional** part, strip k: ``sum_c K_ck r_a P_b / (L w T)``: ``P`` the impulse on
+* **collisional** part, strip k: ``sum_c K_ck r_b P_a / (L w T)``: ``P`` the impulse on
   particle j, ``r = r_j - r_i`` the line of centres at contact (a wall collision: ``P`` the
   wall's impulse on the particle, ``r`` from the contact point to the centre), ``T`` the
   averaging time and ``K_ck`` the share of strip k of collision c;
