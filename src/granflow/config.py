@@ -257,8 +257,8 @@ class MeasureConfig(_Section):
         "auto", description="simulated time between profile samples (sqrt(R/g), > 0), or "
         '"auto": one sample per max(100, N) collisions (at least 200 samples while '
         "averaging) at the collision rate of an unsampled probe of max(1000, 10 N) "
-        "collisions (at most a tenth of the averaging collisions), re-measured when "
-        "averaging starts"
+        "collisions and 1 sqrt(R/g) (at most a tenth of the averaging collisions), "
+        "re-measured when averaging starts"
     )
     until_steady: bool = Field(
         True, description="average only after the steady-state detector ends the transient"

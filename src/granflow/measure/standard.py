@@ -73,10 +73,16 @@ __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FI
 AUTO_COLLISIONS_PER_SAMPLE = 100
 #: ... but at least this many samples in the averaging window
 AUTO_MIN_SAMPLES = 200
-#: ... at the rate measured over an unsampled probe of ``max(this, 10 N)`` collisions (at
-#: most a tenth of the averaging collisions); with ``until_steady = false`` the probe is
+#: ... at the rate measured over an unsampled probe of ``max(this, 10 N)`` collisions (and
+#: AUTO_PROBE_TIME; at most a tenth of the averaging collisions); with ``until_steady =
+#: false`` the probe is
 #: the part of ``run.collisions`` that is not averaged
 AUTO_PROBE_COLLISIONS = 1000
+#: ... and of at least this simulated time (sqrt(R/g)), or a tenth of the averaging
+#: collisions, whichever comes first: 1000 collisions can fall in 1e-5 sqrt(R/g) when a few
+#: disks chatter at the collapse guard's floor speed, and the rate of such a burst gave an
+#: interval of 1e-6 (a run that samples for ever)
+AUTO_PROBE_TIME = 1.0
 
 #: every variable of profiles.nc: name -> (units, long_name); each also has ``<name>_err``
 DATASET_FIELDS: dict[str, tuple[str, str]] = {
@@ -330,11 +336,18 @@ class ChuteMeasurement:
                 if avg_c is not None:  # a short run: a tenth of it at most
                     probe = max(1, min(probe, avg_c // 10))
                 self._plan["probe_c"] = c0 + probe
+                # ... and lasts at least AUTO_PROBE_TIME, so that a burst of collisions in
+                # a chattering cluster cannot pass for the flow's rate
+                probe_t = t0 + AUTO_PROBE_TIME
                 if avg_t is not None:
-                    self._plan["probe_t"] = t0 + 0.05 * avg_t
+                    probe_t = min(probe_t, t0 + 0.05 * avg_t)
+                self._plan["probe_t"] = probe_t
                 self.phase = "probe"
         if self.phase == "probe":
-            run_to(sim, self._plan["probe_c"], self._plan.get("probe_t"))
+            cap = self._plan["c0"] + max(1, avg_c // 10) if avg_c is not None else None
+            run_to(sim, self._plan["probe_c"], None)
+            if cap is None or sim.collisions < cap:
+                run_to(sim, cap, self._plan["probe_t"])
             self._set_interval(self._auto_interval(self._plan["c0"], self._plan["t0"]))
             self.phase = "new"
         if self.phase == "new":
