@@ -266,7 +266,12 @@ def test_equal_disks_tangential_mass(p, e, b):
     gn, gt = p.g()
     pn, pt = p.impulse(e, b)
     mstar = p.mi / 2
-    assert pn == pytest.approx((1 + e) * mstar * gn, rel=1e-13, abs=1e-300)
+    # round-off: gn is a difference of velocities of size `scale`, so its error is a few
+    # ulps of `scale`, not of gn (a near-grazing pair has gn << scale; hypothesis found
+    # gn = 0.0024 with scale 11, relative error 2e-13)
+    scale = (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj))
+    assert pn == pytest.approx((1 + e) * mstar * gn, rel=1e-13,
+                               abs=1e-14 * (1 + e) * mstar * scale)
     assert pt == pytest.approx((1 + b) * mstar * k / (1 + k) * gt, rel=1e-12, abs=1e-14)
 
 
