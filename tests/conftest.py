@@ -6,8 +6,15 @@ import math
 import os
 
 import pytest
+from hypothesis import settings
 
 from granflow import Config, Simulation
+
+#: Property-based tests explore new random examples on every run by default (a developer's
+#: run keeps finding edge cases); CI sets HYPOTHESIS_PROFILE=ci for a fixed, derandomized set,
+#: so that a submission lands or not on its own code, not on the draw.
+settings.register_profile("ci", derandomize=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 #: Scale factor for long physics runs marked ``slow``: CI sets GRANFLOW_SLOW_SCALE < 1 to run
 #: them in a bounded form; a developer may set it > 1 for tighter statistics.
