@@ -8,7 +8,7 @@ import os
 import pytest
 from hypothesis import settings
 
-from granflow import Config, Simulation
+from granflow import Config, Periodic, Simulation
 
 #: Property-based tests explore new random examples on every run by default (a developer's
 #: run keeps finding edge cases); CI sets HYPOTHESIS_PROFILE=ci for a fixed, derandomized set,
@@ -19,6 +19,21 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 #: Scale factor for long physics runs marked ``slow``: CI sets GRANFLOW_SLOW_SCALE < 1 to run
 #: them in a bounded form; a developer may set it > 1 for tighter statistics.
 SLOW_SCALE = float(os.environ.get("GRANFLOW_SLOW_SCALE", "1.0"))
+
+
+class Bomb:
+    """An observer that fails at simulated time ``at`` (a crash in the middle of a run,
+    for the crash-and-resume tests)."""
+
+    wants_log = False
+
+    def __init__(self, at: float = math.inf) -> None:
+        self.at = at
+        self.trigger = Periodic(0.3)
+
+    def fire(self, sim) -> None:
+        if sim.state.time >= self.at:
+            raise RuntimeError("boom")
 
 
 def chute_config(**sections) -> Config:

@@ -9,8 +9,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import Bomb
 
-from granflow import Config, Periodic, Simulation
+from granflow import Config, Simulation
 from granflow import runner as R
 from granflow.io.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
 from granflow.rheology import (
@@ -216,20 +217,6 @@ def test_state_goes_through_the_file_exactly(tmp_path):
     R.run_to(sim_b, collisions=END)
     for a, b in zip(obs, sim_b.observers, strict=True):
         _assert_same(_results(a), _results(b))
-
-
-class Bomb:
-    """Fails at simulated time ``at`` (a crash in the middle of a run)."""
-
-    wants_log = False
-
-    def __init__(self, at: float = math.inf) -> None:
-        self.at = at
-        self.trigger = Periodic(0.3)
-
-    def fire(self, sim) -> None:
-        if sim.state.time >= self.at:
-            raise RuntimeError("boom")
 
 
 @pytest.mark.parametrize("geometry", ["shear", "couette"])

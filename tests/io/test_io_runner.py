@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
+from conftest import Bomb
 
-from granflow import Config, Periodic, Simulation
+from granflow import Config, Simulation
 from granflow import runner as R
 from granflow.io.checkpoint import CHECKPOINT_NAME, CheckpointError, read_checkpoint
 from granflow.io.trajectory import count_frames
@@ -17,20 +17,6 @@ from granflow.io.trajectory import count_frames
 def _cfg(**output) -> Config:
     return Config(run={"collisions": 30_000}, measure={"until_steady": False},
                   output={"checkpoint_time": 0.5, "trajectory_interval": 0.5, **output})
-
-
-class Bomb:
-    """Fails at simulated time ``at`` (a crash in the middle of a run)."""
-
-    wants_log = False
-
-    def __init__(self, at: float = math.inf) -> None:
-        self.at = at
-        self.trigger = Periodic(0.3)
-
-    def fire(self, sim) -> None:
-        if sim.state.time >= self.at:
-            raise RuntimeError("boom")
 
 
 def _same_checkpoints(a, b) -> None:
