@@ -75,8 +75,7 @@ AUTO_COLLISIONS_PER_SAMPLE = 100
 AUTO_MIN_SAMPLES = 200
 #: ... at the rate measured over an unsampled probe of ``max(this, 10 N)`` collisions (and
 #: AUTO_PROBE_TIME; at most a tenth of the averaging collisions); with ``until_steady =
-#: false`` the probe is
-#: the part of ``run.collisions`` that is not averaged
+#: false`` the probe is the part of ``run.collisions`` that is not averaged
 AUTO_PROBE_COLLISIONS = 1000
 #: ... and of at least this simulated time (sqrt(R/g)), or a tenth of the averaging
 #: collisions, whichever comes first: 1000 collisions can fall in 1e-5 sqrt(R/g) when a few
@@ -332,10 +331,9 @@ class ChuteMeasurement:
             self._plan = {"c0": c0, "t0": t0}
             if self.interval is None:
                 # auto: a short unsampled probe measures the collision rate first
-                probe = max(AUTO_PROBE_COLLISIONS, 10 * sim.state.n)
-                if avg_c is not None:  # a short run: a tenth of it at most
-                    probe = max(1, min(probe, avg_c // 10))
-                self._plan["probe_c"] = c0 + probe
+                probe_c = c0 + max(AUTO_PROBE_COLLISIONS, 10 * sim.state.n)
+                cap = self._probe_cap()  # a short run: a tenth of it at most
+                self._plan["probe_c"] = probe_c if cap is None else min(probe_c, cap)
                 # ... and lasts at least AUTO_PROBE_TIME, so that a burst of collisions in
                 # a chattering cluster cannot pass for the flow's rate
                 probe_t = t0 + AUTO_PROBE_TIME
@@ -344,7 +342,7 @@ class ChuteMeasurement:
                 self._plan["probe_t"] = probe_t
                 self.phase = "probe"
         if self.phase == "probe":
-            cap = self._plan["c0"] + max(1, avg_c // 10) if avg_c is not None else None
+            cap = self._probe_cap()
             run_to(sim, self._plan["probe_c"], None)
             if cap is None or sim.collisions < cap:
                 run_to(sim, cap, self._plan["probe_t"])
@@ -452,13 +450,24 @@ class ChuteMeasurement:
             return per_sample * dt / dc
         return max(dt, 1.0) / 20  # (almost) no collisions: 20 samples per span seen
 
+    def _probe_cap(self) -> int | None:
+        """The collision count the auto probe must not pass: a tenth of the averaging
+        collisions after the start (None without a collision target)."""
+        avg_c = self._targets()[0]
+        return None if avg_c is None else self._plan["c0"] + max(1, avg_c // 10)
+
     def _set_interval(self, dt: float) -> None:
         """Sample every ``dt`` from now on (at now + k dt), and remember it for a resume."""
-        sim = self.sim
-        self.interval = float(dt)
-        self.stress.interval = float(dt)
-        self._plan.update(interval=float(dt), interval_phase=float(sim.state.time))
-        sim.set_trigger(self.sampler, Periodic(float(dt), phase=float(sim.state.time)))
+        t = float(self.sim.state.time)
+        self._plan.update(interval=float(dt), interval_phase=t)
+        self._apply_interval(float(dt), t)
+
+    def _apply_interval(self, dt: float, phase: float) -> None:
+        """Sample every ``dt``, at ``phase + k dt``: the sampler's trigger and the stress's
+        interval length."""
+        self.interval = dt
+        self.stress.interval = dt
+        self.sim.set_trigger(self.sampler, Periodic(dt, phase=phase))
 
     def _schedule_check(self) -> None:
         sim = self.sim
@@ -702,11 +711,8 @@ class ChuteMeasurement:
         self._plan = {k[5:]: v for k, v in d.items() if k.startswith("plan_")}
         self.transient = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
         if "interval" in self._plan:  # the interval an auto run chose (and its phase)
-            dt = float(self._plan["interval"])
-            self.interval = dt
-            self.stress.interval = dt
-            self.sim.set_trigger(self.sampler,
-                                 Periodic(dt, phase=float(self._plan["interval_phase"])))
+            self._apply_interval(float(self._plan["interval"]),
+                                 float(self._plan["interval_phase"]))
 
 
 def _jsonable(x: Any) -> Any:
