@@ -243,14 +243,17 @@ def test_seeds_that_arrest_are_told_apart_from_the_one_that_flows(tmp_path):
                      T=np.ones(8), Tuu=np.ones(8), Tvv=np.ones(8), P=np.ones(8))
         return Run("c", seed, tmp_path, {"state": state}, p, None)
 
+    def _measures(rs):
+        return {id(r): metrics(coarsen(r.profile, 2.0, 0.5)) for r in rs}
+
     runs = [run(1, 3.1, "steady"), run(2, 68.6, "steady"), run(3, 3.5, "steady"),
             run(4, 10.0, "accelerating")]
-    _mark_arrested(runs, 0.5)
+    _mark_arrested(runs, _measures(runs))
     assert [r.state for r in runs] == ["arrested", "steady", "arrested", "accelerating"]
     assert "3.1 vs 68.6" in runs[0].summary["error"]
     state, used = group_runs(runs)  # the flowing group, though smaller
     assert state in ("steady", "accelerating") and len(used) == 1
     # seeds that agree are left alone
     same = [run(1, 60.0, "steady"), run(2, 68.6, "steady")]
-    _mark_arrested(same, 0.5)
+    _mark_arrested(same, _measures(same))
     assert [r.state for r in same] == ["steady", "steady"]

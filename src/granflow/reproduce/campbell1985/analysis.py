@@ -160,7 +160,7 @@ class CaseResult:
 ARRESTED_FRACTION = 1.0 / 3.0
 
 
-def _mark_arrested(runs: list[Run], k: float) -> None:
+def _mark_arrested(runs: list[Run], run_m: dict[int, dict[str, tuple[float, float]]]) -> None:
     """Seeds of one case can end in different states: at eps_w = 1 two of three 30 deg
     seeds crystallize into a dense block that hardly moves (u_mean ~3 against ~69, 10^4
     collisions per disk per unit time), which the jam watchdog does not catch (an elastic
@@ -168,11 +168,12 @@ def _mark_arrested(runs: list[Run], k: float) -> None:
     the seed that flows would describe neither. A run that counts as flowing but whose
     u_mean is below ``ARRESTED_FRACTION`` of the fastest seed's is relabelled
     ``arrested`` (in memory; its files are untouched), with a note saying why; an
-    accelerating run never is (runs from different starts accelerate at different paces)."""
+    accelerating run never is (runs from different starts accelerate at different paces).
+    ``run_m``: each run's :func:`metrics` (2 R bins), by ``id(run)``."""
     um: dict[int, float] = {}
     for r in runs:
-        if r.state in FLOWING and r.profile is not None:
-            v = metrics(coarsen(r.profile, 2.0, k)).get("u_mean", (math.nan, math.nan))[0]
+        if r.state in FLOWING and id(r) in run_m:
+            v = run_m[id(r)].get("u_mean", (math.nan, math.nan))[0]
             if np.isfinite(v):
                 um[id(r)] = abs(v)
     if len(um) < 2:
@@ -206,12 +207,16 @@ class Analysis:
                 continue
             rs = by_case[c.name]
             k = float(c.config(1).particles.inertia_factor)
-            _mark_arrested(rs, k)
+            # each seed's measures (2 R bins), once: for telling outcomes apart and for
+            # the seed ranges
+            run_m = {id(r): metrics(coarsen(r.profile, 2.0, k)) for r in rs
+                     if r.profile is not None}
+            _mark_arrested(rs, run_m)
             state, used = group_runs(rs)
             prof = combine(used)
             p1 = coarsen(prof, 1.0, k) if prof is not None else None
             p2 = coarsen(prof, 2.0, k) if prof is not None else None
-            seed_m = [metrics(coarsen(r.profile, 2.0, k)) for r in used]
+            seed_m = [run_m[id(r)] for r in used]
             self.cases[c.name] = CaseResult(c, rs, state, used, prof, p1, p2,
                                             metrics(p2) if p2 is not None else {}, seed_m)
 
