@@ -91,7 +91,7 @@ def test_checkpoint_with_int64_index_arrays_resumes(tmp_path):
     a.run(collisions=3_000)
     ck = read_checkpoint(save_checkpoint(tmp_path / "c.h5", a))
     assert ck.engine["cell"].dtype == np.int32  # as written now
-    for k in ("cell", "nxt", "prv", "heap", "where", "ev_img", "pr_partner"):
+    for k in ("cell", "nxt", "prv", "queue_i", "ev_img", "pr_partner"):
         ck.engine[k] = ck.engine[k].astype(np.int64)  # as an older granflow wrote them
     b = ck.simulation(CFG)
     assert b.engine.cell.dtype == np.int32
@@ -102,6 +102,27 @@ def test_checkpoint_with_int64_index_arrays_resumes(tmp_path):
     ck.engine["cell"] = ck.engine["cell"] + 2**40
     with pytest.raises(CheckpointError, match="engine.cell"):
         ck.simulation(CFG)
+
+
+def test_version_1_checkpoint_with_a_heap_resumes(tmp_path):
+    """A version-1 file held the event queue as a heap (engine/heap, engine/where); it is
+    read, its tournament tree rebuilt from engine/ev_time, and the run goes on exactly as
+    the uninterrupted one (the tree is a function of its leaves)."""
+    a = Simulation(CFG)
+    a.run(collisions=3_000)
+    p = save_checkpoint(tmp_path / "c.h5", a)
+    with h5py.File(p, "a") as f:
+        n1 = a.state.n + 1
+        del f["engine/queue_t"], f["engine/queue_i"]
+        f["engine/heap"] = np.arange(n1)
+        f["engine/where"] = np.arange(n1)
+        f.attrs["format_version"] = 1
+    b = read_checkpoint(p).simulation(CFG)
+    np.testing.assert_array_equal(b.engine.queue_t, a.engine.queue_t)
+    np.testing.assert_array_equal(b.engine.queue_i, a.engine.queue_i)
+    a.run(collisions=4_000)
+    b.run(collisions=4_000)
+    _same_sim(a, b)
 
 
 def test_checkpoint_contents_and_info(tmp_path):
@@ -184,7 +205,7 @@ def test_bad_files_give_clear_errors(tmp_path, good):
     broken = tmp_path / "broken.h5"
     broken.write_bytes(raw)
     with h5py.File(broken, "a") as f:
-        del f["engine/heap"]
+        del f["engine/ev_time"]
     cases["broken.h5"] = broken
     for name, p in cases.items():
         with pytest.raises(CheckpointError) as ei:

@@ -1,4 +1,4 @@
-"""The engine's bookkeeping (cells, predicted events, heap, counters, log) and the thin
+"""The engine's bookkeeping (cells, predicted events, the event queue, counters, log) and the thin
 Python wrapper that calls the compiled loop."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import loop as L
+from .queue import queue_build, queue_size
 
 
 @dataclass
@@ -15,10 +16,11 @@ class EngineArrays:
     """Every array the loop reads or writes besides the :class:`~granflow.state.State`.
     Saving these with the state is enough to resume a run bit for bit.
 
-    ``ev_time``, ``heap`` and ``where`` have ``N + 1`` slots: slot ``N`` is the
-    Lees-Edwards offset event (``inf`` in other geometries).
+    ``ev_time`` has ``N + 1`` slots, and the queue (``queue_t``, ``queue_i``: a tournament
+    tree, :mod:`granflow.engine.queue`) as many leaves: slot ``N`` is the Lees-Edwards
+    offset event (``inf`` in other geometries).
 
-    Index arrays (cells, links, partners, image offsets, the heap) are int32: past ~10^4
+    Index arrays (cells, links, partners, image offsets, the queue's winners) are int32: past ~10^4
     disks each event waits on memory, and the narrower arrays make the 10^5-disk box 14 %
     faster; per-particle collision counts stay int64 (they could pass 2^31 in a long run)."""
 
@@ -41,8 +43,8 @@ class EngineArrays:
     pr_partner: np.ndarray
     pr_pcount: np.ndarray
     pr_img: np.ndarray
-    heap: np.ndarray
-    where: np.ndarray
+    queue_t: np.ndarray
+    queue_i: np.ndarray
     counters: np.ndarray
     diag: np.ndarray
 
@@ -60,7 +62,8 @@ class EngineArrays:
             ev_pcount=np.zeros(n, i64), ev_img=np.zeros((n, 2), i32),
             pr_time=np.full(n, np.inf), pr_partner=np.full(n, -1, i32),
             pr_pcount=np.zeros(n, i64), pr_img=np.zeros((n, 2), i32),
-            heap=np.arange(n + 1, dtype=i32), where=np.arange(n + 1, dtype=i32),
+            queue_t=np.full(queue_size(n + 1), np.inf),
+            queue_i=np.zeros(queue_size(n + 1), i32),
             counters=np.zeros(L.N_COUNTERS, i64), diag=np.full(L.N_DIAG, -np.inf),
         )
 
@@ -73,7 +76,7 @@ def initialize(state, eng: EngineArrays) -> None:
     L.initialize(state.time, state.pos, state.vel, state.radius, state.tref, eng.cell,
                  eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time, eng.ev_kind,
                  eng.ev_partner, eng.ev_pcount, eng.ev_img, eng.pr_time, eng.pr_partner,
-                 eng.pr_pcount, eng.pr_img, eng.heap, eng.where, eng.geom_f, eng.geom_i,
+                 eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i, eng.geom_f, eng.geom_i,
                  eng.walls)
 
 
@@ -84,9 +87,14 @@ def advance(state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collis
                      state.inertia, state.species, state.tref, eng.last_coll, eng.cell,
                      eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time,
                      eng.ev_kind, eng.ev_partner, eng.ev_pcount, eng.ev_img, eng.pr_time,
-                     eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.heap, eng.where,
+                     eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i,
                      eng.geom_f, eng.geom_i, eng.walls, eng.pair_params, eng.counters, log,
                      eng.diag, float(t_stop), int(max_collisions), int(max_events))
+
+
+def rebuild_queue(eng: EngineArrays) -> None:
+    """Rebuild the event queue from ``eng.ev_time`` (it is a function of it)."""
+    queue_build(eng.ev_time, eng.queue_t, eng.queue_i)
 
 
 def max_overlap(state, eng: EngineArrays) -> float:

@@ -3,7 +3,7 @@
 One event at a time, in order of time::
 
     while next event time <= t_stop and no limit is reached:
-        i = particle owning the earliest event (heap top)
+        i = particle owning the earliest event (the queue's root)
         if its event is stale (its pair partner collided since the prediction):
             re-predict i; continue
         advance the particles involved to the event time      (lazy update)
@@ -50,7 +50,7 @@ from numba import njit
 
 from ..collisions import CLOSURE_TYPE_B, energy_loss, pair_impulse_sep, type_b_impulse
 from .prediction import exit_lower, exit_upper, pair_time
-from .queue import KERNEL, heap_build, heap_update
+from .queue import KERNEL, queue_build, queue_update
 
 INF = math.inf
 
@@ -268,7 +268,7 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
              ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
              pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
              crossed):
-    """Predict particle ``i``'s next event at time ``t`` and store it (not in the heap).
+    """Predict particle ``i``'s next event at time ``t`` and store it (not in the queue).
 
     ``crossed = -1``: scan the whole 3x3 neighbourhood. ``crossed = d`` (0: -x, 1: +x,
     2: -y, 3: +y) after a cell crossing in direction ``d``: i's trajectory is unchanged,
@@ -444,7 +444,7 @@ def _cell_of(x, y, geom_f, geom_i):
 
 @njit(**KERNEL)
 def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-            pr_time, pr_partner, pr_pcount, pr_img, heap, where, geom_f, geom_i, walls):
+            pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
     """Let the cell grid follow the mean flow: set its velocity to the mean u now.
 
     The grid does not jump (its origin is continuous in time), so no particle changes
@@ -466,7 +466,7 @@ def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pc
         _finish(i, t, xi, yi, vxi, vyi, radius[i], cell[i] % nx, cell[i] // nx, pr_time,
                 pr_partner, pr_pcount, pr_img, ev_time, ev_kind, ev_partner, ev_pcount,
                 ev_img, geom_f, geom_i, walls)
-    heap_build(ev_time, heap, where)
+    queue_build(ev_time, qt, qi)
 
 
 @njit(**KERNEL)
@@ -515,8 +515,8 @@ def _next_epoch(t, geom_f):
 @njit(**KERNEL)
 def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
                ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-               pr_time, pr_partner, pr_pcount, pr_img, heap, where, geom_f, geom_i, walls):
-    """Build the cell lists, predict every particle's first event and build the heap.
+               pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
+    """Build the cell lists, predict every particle's first event and build the queue.
 
     Positions must already be wrapped into the primary cell (x in [0, Lx)).
     """
@@ -540,7 +540,7 @@ def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
     ev_time[n] = _next_epoch(t, geom_f) if geom_i[G_YMODE] == YMODE_PERIODIC else INF
-    heap_build(ev_time, heap, where)
+    queue_build(ev_time, qt, qi)
 
 
 @njit(**KERNEL)
@@ -601,7 +601,7 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
 def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_coll,
             cell, head, nxt, prv, wrap, count,
             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-            pr_time, pr_partner, pr_pcount, pr_img, heap, where,
+            pr_time, pr_partner, pr_pcount, pr_img, qt, qi,
             geom_f, geom_i, walls, pair_params, counters, log, diag,
             t_stop, max_collisions, max_events):
     """Process events in time order until the next one is later than ``t_stop``, or
@@ -629,7 +629,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
     same_time = 0
     t_prev = clock[0]
     while True:
-        i = heap[0]
+        i = qi[1]
         j = -1
         te = ev_time[i]
         if te > t_stop:
@@ -652,9 +652,9 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                                   ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
                                   pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
                                   -1)
-                    heap_update(ev_time, heap, where, k)
+                    queue_update(ev_time, qt, qi, k)
             ev_time[n] = _next_epoch(te, geom_f)
-            heap_update(ev_time, heap, where, n)
+            queue_update(ev_time, qt, qi, n)
             continue
         kind = ev_kind[i]
         p1 = -1  # the second particle to re-predict (a pair's partner)
@@ -867,14 +867,14 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
                      ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
                      pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed)
-            heap_update(ev_time, heap, where, k)
+            queue_update(ev_time, qt, qi, k)
         if stale:
             continue
         if (regrid > 0 and kind != EV_CELL
                 and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0):
             _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-                    ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, heap,
-                    where, geom_f, geom_i, walls)
+                    ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, qt,
+                    qi, geom_f, geom_i, walls)
         if debug:
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
             if ov > diag[D_MAX_OVERLAP]:

@@ -91,7 +91,12 @@ from ..engine import core
 from ..simulation import EveryCollisions, Periodic, Simulation
 
 FORMAT = "granflow-checkpoint"
-FORMAT_VERSION = 1
+#: 2: the event queue is a tournament tree (``engine/queue_t``, ``engine/queue_i``) instead
+#: of a heap (``engine/heap``, ``engine/where``); a version-1 file is read and its queue
+#: rebuilt from ``engine/ev_time`` (the tree is a function of its leaves)
+FORMAT_VERSION = 2
+#: engine arrays a file may lack: rebuilt from the others
+REBUILT = ("queue_t", "queue_i")
 #: The checkpoint's file name in a run directory.
 CHECKPOINT_NAME = "checkpoint.h5"
 STATE_FIELDS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
@@ -313,7 +318,11 @@ class Checkpoint:
         eng = sim.engine.as_dict()
         if same:
             for name, arr in eng.items():
+                if name in REBUILT and name not in self.engine:
+                    continue
                 self._copy_into(f"engine.{name}", arr, self.engine.get(name))
+            if any(name not in self.engine for name in REBUILT):  # an older file
+                core.rebuild_queue(sim.engine)
         else:
             for name in ("counters", "last_coll", "diag"):
                 self._copy_into(f"engine.{name}", eng[name], self.engine[name])
@@ -536,7 +545,8 @@ def _read(f, p: Path, version: int) -> Checkpoint:
         raise CheckpointError(f"{p}: state arrays missing: {', '.join(missing)}")
     state = {name: np.array(f["state"][name][...]) for name in f["state"]}
     engine = {name: np.array(f["engine"][name][...]) for name in f["engine"]}
-    missing = [fl for fl in core.EngineArrays.__dataclass_fields__ if fl not in engine]
+    missing = [fl for fl in core.EngineArrays.__dataclass_fields__
+               if fl not in engine and fl not in REBUILT]
     if missing:
         raise CheckpointError(f"{p}: engine arrays missing: {', '.join(missing)}")
     observers = []
