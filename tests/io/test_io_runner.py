@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from granflow import Config, Simulation
 from granflow import runner as R
 from granflow.io.checkpoint import CHECKPOINT_NAME, CheckpointError, read_checkpoint
 from granflow.io.trajectory import count_frames
+from granflow.simulation import EveryCollisions
 
 
 def _cfg(**output) -> Config:
@@ -194,22 +196,33 @@ def test_progress_fraction_is_of_the_whole_run(tmp_path):
 
 
 class CollisionBomb(Bomb):
-    """Fails once the run has done ``at`` collisions."""
+    """Fails once the run has done ``at`` collisions (checked every 500 collisions, so
+    that a burst of collisions cannot carry the run past ``at`` unseen)."""
+
+    def __init__(self, at: float = math.inf) -> None:
+        self.at = at
+        self.trigger = EveryCollisions(500)
 
     def fire(self, sim) -> None:
         if sim.collisions >= self.at:
             raise RuntimeError("boom")
 
 
-@pytest.mark.parametrize("crash_at", [500, 40_000, 70_000])
-def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, crash_at):
+@pytest.mark.parametrize("phase", ["probe", "transient", "averaging"])
+def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, phase):
     """measure.sample_interval = "auto": the interval is chosen from a probe run and chosen
-    again when averaging starts; a crash in the probe (500), in the transient (40,000) or
-    in the averaging window (70,000) and a resume give the uninterrupted run's files."""
+    again when averaging starts; a crash in the probe (at 500 collisions), in the
+    transient or in the averaging window (half-way through each, as the uninterrupted
+    run found them) and a resume give the uninterrupted run's files."""
     cfg = Config(run={"collisions": 20_000},
                  measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
                  output={"checkpoint_time": 0.5, "checkpoint_interval": None})
     ref = R.execute(cfg, tmp_path / "ref", observers=[CollisionBomb()])
+    probe = max(1000, 10 * cfg.initial.rows * cfg.initial.columns)  # the probe's minimum
+    transient = ref["transient_collisions"]
+    crash_at = {"probe": 500, "transient": (probe + transient) // 2,
+                "averaging": transient + ref["averaging_collisions"] // 2}[phase]
+    assert probe < transient, "the transient must outlast the probe for this test"
     with pytest.raises(RuntimeError, match="boom"):
         R.execute(cfg, tmp_path / "a", observers=[CollisionBomb(at=crash_at)])
     got = R.resume(tmp_path / "a", observers=[CollisionBomb()])
