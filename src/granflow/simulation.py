@@ -131,6 +131,7 @@ class Simulation:
         pair = np.array([[[c.restitution, c.tangential_restitution,
                            math.inf if c.friction is None else c.friction]]])
         self.engine = core.EngineArrays.allocate(self.state.n, gf, gi, walls, pair)
+        core.place(self.state, self.engine)
         core.initialize(self.state, self.engine)
         ov = core.max_overlap(self.state, self.engine)
         if ov > e.overlap_tolerance:

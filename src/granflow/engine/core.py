@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import loop as L
+from .memory import pooled
 from .queue import queue_build, queue_size
 
 
@@ -69,6 +70,21 @@ class EngineArrays:
 
     def as_dict(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+#: The state's per-particle arrays the loop reads and writes.
+STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap")
+
+
+def place(state, eng: EngineArrays) -> None:
+    """Move the state's per-particle arrays and the engine's arrays into one block of
+    huge-page memory (:func:`granflow.engine.memory.pooled`; large systems only). Values,
+    shapes and dtypes are unchanged; ``state``'s and ``eng``'s attributes are rebound."""
+    arrays = {f"state.{k}": getattr(state, k) for k in STATE_ARRAYS}
+    arrays.update({f"engine.{k}": v for k, v in eng.as_dict().items()})
+    for key, v in pooled(arrays).items():
+        owner, name = key.split(".")
+        setattr(state if owner == "state" else eng, name, v)
 
 
 def initialize(state, eng: EngineArrays) -> None:

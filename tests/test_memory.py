@@ -1,0 +1,80 @@
+"""granflow.engine.memory: the huge-page pool changes where the arrays live, never a
+result."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import box_config, chute_config
+
+from granflow import Simulation
+from granflow.engine import core, memory
+from granflow.io.checkpoint import load_checkpoint, save_checkpoint
+
+
+def _pool_everything(monkeypatch) -> None:
+    monkeypatch.setattr(memory, "MIN_POOL_BYTES", 0)
+
+
+def _in_one_block(sim: Simulation) -> bool:
+    """Every state and engine array is a view of one buffer (the pool)."""
+
+    def root(a):
+        while isinstance(getattr(a, "base", None), np.ndarray):
+            a = a.base
+        return a.base
+
+    arrays = [getattr(sim.state, k) for k in core.STATE_ARRAYS]
+    arrays += list(sim.engine.as_dict().values())
+    roots = {id(root(a)) for a in arrays}
+    return len(roots) == 1 and root(arrays[0]) is not None
+
+
+def test_pooled_arrays_are_contiguous_aligned_copies():
+    rng = np.random.default_rng(0)
+    src = {"a": rng.random((7, 2)), "b": np.arange(5, dtype=np.int32),
+           "c": np.full(3, np.inf)}
+    out = memory.pooled(src, min_bytes=0)
+    assert list(out) == list(src)
+    for k, v in out.items():
+        assert v.dtype == src[k].dtype and v.shape == src[k].shape
+        assert v.flags.c_contiguous and v.flags.writeable
+        np.testing.assert_array_equal(v, src[k])
+        assert not np.shares_memory(v, src[k])
+        assert v.ctypes.data % 64 == 0
+    out["a"][:] = -1.0  # separate arrays: writing one leaves the others alone
+    np.testing.assert_array_equal(out["b"], src["b"])
+    np.testing.assert_array_equal(out["c"], src["c"])
+    assert memory.pooled(src) is src  # small: left as they are
+
+
+@pytest.mark.parametrize("make", [
+    lambda: chute_config(),
+    lambda: box_config(n_side=16, nu=0.5, e=0.9, b=0.4),
+], ids=["chute", "box"])
+def test_pooled_simulation_is_bit_identical(monkeypatch, make):
+    plain = Simulation(make())
+    _pool_everything(monkeypatch)
+    pooled = Simulation(make())
+    assert _in_one_block(pooled) and not _in_one_block(plain)
+    for _ in range(3):
+        plain.run(collisions=7_000)
+        pooled.run(collisions=7_000)
+        for k in core.STATE_ARRAYS:
+            np.testing.assert_array_equal(getattr(plain.state, k), getattr(pooled.state, k),
+                                          err_msg=k)
+        assert plain.counters == pooled.counters and plain.state.time == pooled.state.time
+
+
+def test_pooled_checkpoint_round_trip(monkeypatch, tmp_path):
+    _pool_everything(monkeypatch)
+    a = Simulation(chute_config())
+    a.run(collisions=5_000)
+    b = load_checkpoint(save_checkpoint(tmp_path / "c.h5", a, target_collisions=10_000))
+    assert _in_one_block(b)
+    a.run(collisions=5_000)
+    b.run(collisions=5_000)
+    for k in core.STATE_ARRAYS:
+        np.testing.assert_array_equal(getattr(a.state, k), getattr(b.state, k), err_msg=k)
+    for k, v in a.engine.as_dict().items():
+        np.testing.assert_array_equal(v, getattr(b.engine, k), err_msg=k)
