@@ -63,6 +63,30 @@ def start_times() -> tuple[float, float]:
     return cold, warm
 
 
+def memory_latency(mib: float, loads: int = 2_000_000) -> float:
+    """Latency of one dependent load (ns) over a random cycle through ``mib`` MiB: the
+    machine's memory speed at the moment, which sets the large boxes' rate (on this
+    shared VM it has been seen to vary by 2x within an hour)."""
+    import numpy as np
+    from numba import njit
+
+    @njit(cache=False)
+    def chase(nxt, steps):
+        j = 0
+        for _ in range(steps):
+            j = nxt[j]
+        return j
+
+    n = int(mib * 2**20 / 8)
+    p = np.random.default_rng(0).permutation(n)
+    nxt = np.empty(n, np.int64)
+    nxt[p] = np.roll(p, -1)
+    chase(nxt, 10)
+    t0 = time.perf_counter()
+    chase(nxt, loads)
+    return (time.perf_counter() - t0) / loads * 1e9
+
+
 def scaling() -> None:
     """Cost per event of the elastic box at nu = 0.5 against N, with the size of the
     per-particle data (State + EngineArrays, in bytes per particle, summed over the
@@ -99,6 +123,8 @@ def main() -> None:
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}; one core per run")
+    lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
+    print(f"memory latency (dependent loads): {lat}")
     print(f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
           f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}")
     base = None
@@ -110,6 +136,8 @@ def main() -> None:
         print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
               f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
               f" {d['events'] / coll:>11.2f}   (x{us / base:.2f} of a)")
+    lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
+    print(f"memory latency after the cases: {lat}")
     if args.scaling:
         scaling()
     if not args.no_start:
