@@ -1,4 +1,4 @@
-"""The compiled event-driven core: prediction (roots), queue (indexed heap), loop (events).
+"""The compiled event-driven core: prediction (roots), queue (tournament tree), loop (events).
 
 Nothing here is public API: :class:`granflow.Simulation` drives it.
 """

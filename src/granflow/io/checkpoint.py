@@ -2,7 +2,7 @@
 
 A checkpoint holds everything the event loop reads or writes -- the
 :class:`~granflow.state.State` arrays, every :class:`~granflow.engine.core.EngineArrays`
-field (cells, predicted events, the event heap, counters), the trigger schedule of every
+field (cells, predicted events, the event queue, counters), the trigger schedule of every
 attached observer, the accumulators of the observers that have them, ``sim.wall_seconds``,
 the run's target and the resolved configuration -- so that::
 
