@@ -57,7 +57,7 @@ import numpy as np
 from numba import njit
 
 from .errors import BlockAccumulator, NotComputedError
-from .strips import _F, _F1, StripGrid, _index
+from .strips import StripGrid, _disk_strips, _index, _scratch_len
 
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 
@@ -82,11 +82,33 @@ def _max_height(t, pos, vel, tref, gy, radius):
     return m
 
 
+@njit(cache=True, inline="always")
+def _add_strip(acc, kk, da, dm1, wm, u, v, om, g):
+    """Add one disk's share of strip ``kk`` into ``acc``: area ``da``, first moment
+    ``dm1``, mass ``wm``; ``u, v, om`` its velocity and spin, ``g = I/m``."""
+    acc[Q_A, kk] += da
+    acc[Q_M1, kk] += dm1
+    acc[Q_W, kk] += wm
+    acc[Q_WU, kk] += wm * u
+    acc[Q_WV, kk] += wm * v
+    acc[Q_WUU, kk] += wm * u * u
+    acc[Q_WVV, kk] += wm * v * v
+    acc[Q_WUV, kk] += wm * u * v
+    acc[Q_WO, kk] += wm * om
+    acc[Q_WG, kk] += wm * g
+    acc[Q_WGO, kk] += wm * g * om
+    acc[Q_WGOO, kk] += wm * g * om * om
+
+
 @njit(cache=True)
 def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, periodic,
             wall_lo, wall_hi, acc, scal):
     """Add one sample (the state extrapolated to time t) into acc[NQ, n], scal[NS]."""
     period = n * w
+    ns = _scratch_len(radius, w)
+    ks = np.empty(ns, np.int64)
+    das = np.empty(ns)
+    dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
         tau = t - tref[i]
         y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
@@ -99,36 +121,13 @@ def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, pe
         om = spin[i]
         g = inertia[i] / m
         wm_per_area = m / (PI * r * r)
-        k0 = int(math.floor((y - r - y0) / w))
-        k1 = int(math.floor((y + r - y0) / w))
-        fa = 0.0  # area and first moment below the strip's bottom (0 below the disk)
-        f1a = 0.0
-        for k in range(k0, k1 + 1):
-            a = y0 + k * w
-            fb = _F(a + w - y, r)
-            f1b = _F1(a + w - y, r)
-            da = fb - fa
-            dm1 = (f1b - f1a) + (y - a) * da
-            fa = fb
-            f1a = f1b
-            if da <= 0.0:
-                continue
-            kk = _index(k, n, periodic)
+        for q in range(_disk_strips(y, r, y0, w, ks, das, dm1s)):
+            da = das[q]
+            dm1 = dm1s[q]
+            kk = _index(ks[q], n, periodic)
             if kk < 0:
                 continue
-            wm = wm_per_area * da
-            acc[Q_A, kk] += da
-            acc[Q_M1, kk] += dm1
-            acc[Q_W, kk] += wm
-            acc[Q_WU, kk] += wm * u
-            acc[Q_WV, kk] += wm * v
-            acc[Q_WUU, kk] += wm * u * u
-            acc[Q_WVV, kk] += wm * v * v
-            acc[Q_WUV, kk] += wm * u * v
-            acc[Q_WO, kk] += wm * om
-            acc[Q_WG, kk] += wm * g
-            acc[Q_WGO, kk] += wm * g * om
-            acc[Q_WGOO, kk] += wm * g * om * om
+            _add_strip(acc, kk, da, dm1, wm_per_area * da, u, v, om, g)
         kc = _index(int(math.floor((y - y0) / w)), n, periodic)
         if kc >= 0:
             acc[Q_N, kc] += 1.0

@@ -63,7 +63,7 @@ from . import stress as S
 from .profiles import PROFILE_FIELDS, DepthProfile
 from .steady import FlowSeries, SteadyState
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
-from .strips import _F, _F1, PI, _index
+from .strips import PI, _disk_strips, _index, _scratch_len
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS"]
 
@@ -110,6 +110,10 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
     cy = 0.0
     disk = kernel == KERNEL_DISK
     strips = do_prof or (do_stress and disk)
+    ns = _scratch_len(radius, w)
+    ks = np.empty(ns, np.int64)
+    das = np.empty(ns)
+    dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
         tau = t - tref[i]
         m = mass[i]
@@ -135,46 +139,18 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
         wpa = m / (PI * r * r)
         g = inn / m
         if strips:
-            k0 = int(math.floor((y - r - y0) / w))
-            k1 = int(math.floor((y + r - y0) / w))
-            fa = 0.0
-            f1a = 0.0
-            for k in range(k0, k1 + 1):
-                a = y0 + k * w
-                fb = _F(a + w - y, r)
-                f1b = _F1(a + w - y, r)
-                da = fb - fa
-                dm1 = (f1b - f1a) + (y - a) * da
-                fa = fb
-                f1a = f1b
-                if da <= 0.0:
-                    continue
+            for q in range(_disk_strips(y, r, y0, w, ks, das, dm1s)):
+                k = ks[q]
+                da = das[q]
                 wm = wpa * da
                 if do_prof:
                     kk = _index(k, n_p, periodic)
                     if kk >= 0:
-                        pacc[P.Q_A, kk] += da
-                        pacc[P.Q_M1, kk] += dm1
-                        pacc[P.Q_W, kk] += wm
-                        pacc[P.Q_WU, kk] += wm * u
-                        pacc[P.Q_WV, kk] += wm * v
-                        pacc[P.Q_WUU, kk] += wm * u * u
-                        pacc[P.Q_WVV, kk] += wm * v * v
-                        pacc[P.Q_WUV, kk] += wm * u * v
-                        pacc[P.Q_WO, kk] += wm * om
-                        pacc[P.Q_WG, kk] += wm * g
-                        pacc[P.Q_WGO, kk] += wm * g * om
-                        pacc[P.Q_WGOO, kk] += wm * g * om * om
+                        P._add_strip(pacc, kk, da, dm1s[q], wm, u, v, om, g)
                 if do_stress and disk:
                     kk = _index(k, n_s, periodic)
                     if kk >= 0:
-                        sacc[S.K_W, kk] += wm
-                        sacc[S.K_WU, kk] += wm * u
-                        sacc[S.K_WV, kk] += wm * v
-                        sacc[S.K_WUU, kk] += wm * u * u
-                        sacc[S.K_WVV, kk] += wm * v * v
-                        sacc[S.K_WUV, kk] += wm * u * v
-                        sacc[S.K_M1, kk] += wpa * dm1
+                        S._add_kinetic(sacc, kk, wm, u, v, wpa * dm1s[q])
         kcen = int(math.floor((y - y0) / w))
         if do_prof:
             kc = _index(kcen, n_p, periodic)
@@ -189,13 +165,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
         if do_stress and not disk:
             kc = _index(kcen, n_s, periodic)
             if kc >= 0:
-                sacc[S.K_W, kc] += m
-                sacc[S.K_WU, kc] += m * u
-                sacc[S.K_WV, kc] += m * v
-                sacc[S.K_WUU, kc] += m * u * u
-                sacc[S.K_WVV, kc] += m * v * v
-                sacc[S.K_WUV, kc] += m * u * v
-                sacc[S.K_M1, kc] += m * (y - (y0 + kcen * w))
+                S._add_kinetic(sacc, kc, m, u, v, m * (y - (y0 + kcen * w)))
     if do_series:
         row[0] = t
         row[1] = mu / mt

@@ -69,7 +69,7 @@ from numba import njit
 from ..engine import loop as L
 from .errors import BlockAccumulator, NotComputedError
 from .profiles import _duplicate, _max_height, grid_for
-from .strips import _F, _F1, _G, PI, StripGrid, _I_point, _index
+from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
@@ -88,10 +88,27 @@ KERNEL_LINE = 0
 KERNEL_DISK = 1
 
 
+@njit(cache=True, inline="always")
+def _add_kinetic(acc, kk, wm, u, v, m1):
+    """Add a mass ``wm`` moving at ``(u, v)`` into strip ``kk`` of the kinetic sums, with
+    ``m1`` its first moment about the strip's bottom."""
+    acc[K_W, kk] += wm
+    acc[K_WU, kk] += wm * u
+    acc[K_WV, kk] += wm * v
+    acc[K_WUU, kk] += wm * u * u
+    acc[K_WVV, kk] += wm * v * v
+    acc[K_WUV, kk] += wm * u * v
+    acc[K_M1, kk] += m1
+
+
 @njit(cache=True)
 def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic, kernel,
                     acc):
     period = n * w
+    ns = _scratch_len(radius, w)
+    ks = np.empty(ns, np.int64)
+    das = np.empty(ns)
+    dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
         tau = t - tref[i]
         y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
@@ -105,41 +122,17 @@ def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic,
             kk = _index(k, n, periodic)
             if kk < 0:
                 continue
-            acc[K_W, kk] += m
-            acc[K_WU, kk] += m * u
-            acc[K_WV, kk] += m * v
-            acc[K_WUU, kk] += m * u * u
-            acc[K_WVV, kk] += m * v * v
-            acc[K_WUV, kk] += m * u * v
-            acc[K_M1, kk] += m * (y - (y0 + k * w))
+            _add_kinetic(acc, kk, m, u, v, m * (y - (y0 + k * w)))
         else:
             r = radius[i]
             wpa = m / (PI * r * r)
-            k0 = int(math.floor((y - r - y0) / w))
-            k1 = int(math.floor((y + r - y0) / w))
-            fa = 0.0
-            f1a = 0.0
-            for k in range(k0, k1 + 1):
-                a = y0 + k * w
-                fb = _F(a + w - y, r)
-                f1b = _F1(a + w - y, r)
-                da = fb - fa
-                dm1 = (f1b - f1a) + (y - a) * da
-                fa = fb
-                f1a = f1b
-                if da <= 0.0:
-                    continue
-                kk = _index(k, n, periodic)
+            for q in range(_disk_strips(y, r, y0, w, ks, das, dm1s)):
+                da = das[q]
+                dm1 = dm1s[q]
+                kk = _index(ks[q], n, periodic)
                 if kk < 0:
                     continue
-                wm = wpa * da
-                acc[K_W, kk] += wm
-                acc[K_WU, kk] += wm * u
-                acc[K_WV, kk] += wm * v
-                acc[K_WUU, kk] += wm * u * u
-                acc[K_WVV, kk] += wm * v * v
-                acc[K_WUV, kk] += wm * u * v
-                acc[K_M1, kk] += wpa * dm1
+                _add_kinetic(acc, kk, wpa * da, u, v, wpa * dm1)
 
 
 @njit(cache=True)

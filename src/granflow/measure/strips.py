@@ -87,6 +87,42 @@ def disk_strip_areas(yc, r, y0, w, n):
 
 
 @njit(cache=True, inline="always")
+def _scratch_len(radius, w):
+    """Length of the scratch arrays of :func:`_disk_strips`: a disk of radius up to
+    ``max(radius)`` overlaps at most ``floor(2 r / w) + 2`` strips of width ``w``."""
+    return int(math.floor(2.0 * radius.max() / w)) + 2
+
+
+@njit(cache=True, inline="always")
+def _disk_strips(y, r, y0, w, ks, das, dm1s):
+    """The strips ``[y0 + k w, y0 + (k+1) w)`` that a disk (centre height ``y``, radius
+    ``r``) overlaps, bottom up: fills ``ks[:m]`` (strip numbers, not wrapped),
+    ``das[:m]`` (the disk's area in each) and ``dm1s[:m]`` (the first moment of that area
+    about the strip's bottom) and returns ``m``. Strips it only grazes (area 0) are left
+    out. The one disk-strip loop of the measurement kernels (profiles, stress, standard)."""
+    k0 = int(math.floor((y - r - y0) / w))
+    k1 = int(math.floor((y + r - y0) / w))
+    fa = 0.0  # area and first moment below the strip's bottom (0 below the disk)
+    f1a = 0.0
+    m = 0
+    for k in range(k0, k1 + 1):
+        a = y0 + k * w
+        fb = _F(a + w - y, r)
+        f1b = _F1(a + w - y, r)
+        da = fb - fa
+        dm1 = (f1b - f1a) + (y - a) * da
+        fa = fb
+        f1a = f1b
+        if da <= 0.0:
+            continue
+        ks[m] = k
+        das[m] = da
+        dm1s[m] = dm1
+        m += 1
+    return m
+
+
+@njit(cache=True, inline="always")
 def _index(k, n, periodic):
     """Strip index ``k`` in the grid of ``n`` strips (wrapped if periodic; -1 outside)."""
     if periodic:
