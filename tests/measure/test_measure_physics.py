@@ -224,23 +224,33 @@ def test_elastic_box_velocities_are_maxwellian():
 
 @pytest.mark.slow
 def test_chute_verdicts_steady_at_25_and_accelerating_at_30_degrees():
-    """The verdicts on real flows: 25 deg averaged over ~30 correlation times is steady;
-    30 deg caught in its ~1200 sqrt(R/g) run-away (see the module docstring) accelerates."""
-    from conftest import scaled
-
-    cfg = Config(system={"length": 10.5, "angle": 25.0}, run={"collisions": scaled(6_000_000)})
+    """The verdicts on real flows. 25 deg averaged over ~20 correlation times is steady:
+    6 million collisions, ~850 sqrt(R/g), not scaled down (the mean velocity's integrated
+    correlation time is ~45 sqrt(R/g); a window of 5 of them, what GRANFLOW_SLOW_SCALE =
+    0.25 gave, cannot estimate its own error: 10-15 % of such windows of the steady flow
+    show a "trend" of 3 errors). 30 deg caught in its ~1200 sqrt(R/g) run-away (see the
+    module docstring) accelerates, for each of three seeds: the window 200-500 sqrt(R/g)
+    sees the mean velocity grow by half its scale or more (drift 0.48-1.02 over 20 seeds
+    of each event queue) and the trend is significant (3 errors: the verdict), though not
+    by a fixed large margin (4.6-26 errors over those seeds; the residuals of a linear fit
+    to a curving run-away count as noise)."""
+    cfg = Config(system={"length": 10.5, "angle": 25.0}, run={"collisions": 6_000_000})
     sim = Simulation(cfg)
     meas = attach_standard(sim, cfg)
     meas.run()
     s = meas.summary()
-    assert s["steady_state"] == "steady", s["steady_drift"]
-    cfg = Config(system={"length": 10.5, "angle": 30.0},
-                 run={"collisions": None, "time": 300.0},
-                 measure={"max_transient_time": 200.0})
-    sim = Simulation(cfg)
-    meas = attach_standard(sim, cfg)
-    meas.run()
-    s = meas.summary()
-    assert not s["transient_detected"]
-    assert s["steady_state"] == "accelerating"
-    assert s["steady_trend"] > 10 * s["steady_trend_err"]
+    assert s["transient_detected"]
+    assert s["averaging_time"] > 10 * s["steady_correlation_time"]
+    assert s["steady_state"] == "steady", (s["steady_drift"], s["steady_trend"],
+                                           s["steady_trend_err"])
+    for seed in (1, 2, 3):
+        cfg = Config(seed=seed, system={"length": 10.5, "angle": 30.0},
+                     run={"collisions": None, "time": 300.0},
+                     measure={"max_transient_time": 200.0})
+        sim = Simulation(cfg)
+        meas = attach_standard(sim, cfg)
+        meas.run()
+        s = meas.summary()
+        assert not s["transient_detected"], seed
+        assert s["steady_state"] == "accelerating", seed
+        assert s["steady_drift"] > 0.3, (seed, s["steady_drift"])

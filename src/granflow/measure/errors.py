@@ -24,9 +24,11 @@ of freedom, the number of terms in ``M_j``, as his derivation gives.)
 A run only a few correlation times long leaves too few blocks at the top levels for the
 test to see that the curve is still rising, and the error comes out too small. For the
 steady-state analysis of a flow's mean velocity (slow, exponentially decaying
-correlations) the error can therefore be floored at the AR(1) estimate
-``var(x)/(n-1) (1 + rho)/(1 - rho)``, ``rho`` the lag-1 autocorrelation (``ar1_floor``).
-It is off for the profiles: fluxes such as a stress or a wall impulse rate add up to a
+correlations) the error can therefore be floored at AR(1) estimates (``ar1_floor``): at
+every blocking level ``j`` with at least :data:`AR1_MIN_BLOCKS` blocks,
+``s_j/(n_j - 1) (1 + rho_j)/(1 - rho_j)``, ``rho_j`` the lag-1 autocorrelation of the
+blocked series, and the largest of them is the floor (:func:`ar1_error` says why every
+level). It is off for the profiles: fluxes such as a stress or a wall impulse rate add up to a
 conserved quantity's change (their long-time variance falls like 1/T^2), and the floor
 would overstate their errors several times.
 
@@ -54,9 +56,11 @@ import numpy as np
 from scipy.stats import chi2
 
 __all__ = [
+    "AR1_MIN_BLOCKS",
     "BlockAccumulator",
     "BlockAverage",
     "NotComputedError",
+    "ar1_error",
     "blocking_error",
     "blocking_levels",
     "delta_error",
@@ -91,14 +95,53 @@ def blocking_levels(x: np.ndarray, min_blocks: int = 4):
     return np.array(ns), np.array(ss), np.array(gs)
 
 
+#: The AR(1) floor uses the blocking levels with at least this many blocks (fewer make the
+#: lag-1 autocorrelation too noisy: the floor is the largest of the levels' estimates).
+AR1_MIN_BLOCKS = 16
+
+
+def ar1_error(n: np.ndarray, s: np.ndarray, gamma: np.ndarray,
+              min_blocks: int = AR1_MIN_BLOCKS) -> np.ndarray:
+    """The AR(1) floor of the standard error of the mean from the blocking levels
+    ``(n, s, gamma)`` of :func:`blocking_levels`: the largest, over the levels with at
+    least ``min_blocks`` blocks, of ``sqrt(s_j/(n_j - 1) (1 + rho_j)/(1 - rho_j))`` with
+    ``rho_j = gamma_j/s_j`` the lag-1 autocorrelation of level ``j`` (clipped to [0, 0.999999]).
+
+    Why every level: until this floor used level 0 only (the series as sampled) it was
+    blind to a slow component under a fast one. The mean velocity of the paper's 10x4
+    chute at 25 deg (L = 10.5 R) has a fast part (~10 % of its variance, gone within
+    1 sqrt(R/g)) on top of a slow one (~50 sqrt(R/g)); its integrated correlation time is
+    ~45 sqrt(R/g) (24 runs of 4800 sqrt(R/g), both event queues), while the level-0 AR(1)
+    estimate, dominated by the fast part, gave ~14: the trend test's slope errors over
+    windows of 900 sqrt(R/g) were 1.3-1.6 times too small (rms of slope/error over 120
+    windows of steady flow; 2-10 % of them had |slope| > 3 errors). With every level the
+    rms is 1.0-1.25 (0-2 %); see :mod:`granflow.measure.steady` for shorter windows. The
+    lag-1 estimates are not corrected for their O(1/n) bias (which would matter for the
+    few-block levels): a correction made the residuals of a curved run-away (the 30 deg
+    chute's acceleration) look like noise correlated over the whole window."""
+    n = np.asarray(n)
+    out = np.zeros(s.shape[1:])
+    for j in range(len(n)):
+        nj = int(n[j])
+        if nj < max(min_blocks, 2):
+            continue
+        sj = s[j]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(sj > 0, gamma[j] / np.where(sj > 0, sj, 1.0), 0.0)
+            r = np.clip(r, 0.0, 0.999999)
+            var = np.where(sj > 0, sj / (nj - 1) * (1 + r) / (1 - r), 0.0)
+        out = np.fmax(out, np.sqrt(var))
+    return out
+
+
 def blocking_error(x: np.ndarray, min_blocks: int = 4, quantile: float = 0.99,
                    return_level: bool = False, ar1_floor: bool = False):
     """Standard error of the mean of ``x`` along axis 0 (columns independently), from
     blocking with Jonsson's automated level choice. Constant columns get 0; fewer than
     ``min_blocks`` samples give NaN. With ``return_level`` also returns the chosen level
     per column and whether the test passed (False: use more data; the largest blocks'
-    estimate is returned then). ``ar1_floor``: never below the AR(1) estimate (see the
-    module docstring)."""
+    estimate is returned then). ``ar1_floor``: never below the AR(1) floor of
+    :func:`ar1_error` (see the module docstring)."""
     x = np.asarray(x, dtype=float)
     shape = x.shape[1:]
     n, s, g = blocking_levels(x, min_blocks)
@@ -119,15 +162,12 @@ def blocking_error(x: np.ndarray, min_blocks: int = 4, quantile: float = 0.99,
     s_sel = np.take_along_axis(s, level[None, ...], axis=0)[0]
     n_sel = n[level]
     err = np.sqrt(s_sel / np.maximum(n_sel - 1, 1))
-    # guard from below: the AR(1) estimate from the lag-1 autocorrelation of the series
-    # itself, g = (1 + rho)/(1 - rho). It matters when the run is only a few correlation
-    # times long: then the top blocking levels have too few blocks for Jonsson's test to
-    # see that the curve is still rising.
+    # guard from below: AR(1) estimates, g = (1 + rho)/(1 - rho), at every level with enough
+    # blocks. It matters when the run is only a few correlation times long: then the top
+    # blocking levels have too few blocks for Jonsson's test to see that the curve is
+    # still rising.
     if ar1_floor:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rho = np.clip(r[0], 0.0, 0.999999)
-            ar = np.sqrt(s[0] / max(n[0] - 1, 1) * (1 + rho) / (1 - rho))
-        err = np.fmax(err, np.where(s[0] > 0, ar, 0.0))
+        err = np.fmax(err, ar1_error(n, s, g))
     if return_level:
         return err, level, passed
     return err

@@ -17,14 +17,17 @@ kinetic energy (:class:`FlowSeries` records them at every sample):
   ``sqrt(g s_r^2 / sum (t - tbar)^2)`` where ``s_r^2`` is the residual variance and ``g``
   the statistical inefficiency of the residuals from blocking
   (:mod:`granflow.measure.errors`, Flyvbjerg & Petersen 1989, floored at the AR(1)
-  estimate from the lag-1 autocorrelation), i.e. the ordinary
+  estimates of every blocking level), i.e. the ordinary
   regression error with the effective number of independent samples. Like every error
   estimate from one run, it is reliable when the window spans many correlation times
   (``Trend.correlation_time``, reported): the mean velocity of the paper's 10x4 chute
-  fluctuates by ~10 % with a correlation time of ~30 sqrt(R/g) at 25 deg (the paper's
-  "continuous fluctuations typical of small thermodynamic systems"), so a window of a few
-  hundred sqrt(R/g) can show an apparent trend of a couple of its (underestimated)
-  standard errors.
+  at 25 deg fluctuates by ~12 % (the paper's "continuous fluctuations typical of small
+  thermodynamic systems") with an integrated correlation time of ~45 sqrt(R/g) (a fast
+  part and a slow one; measured over 24 runs of 4800 sqrt(R/g)). Over windows of ~900
+  sqrt(R/g) (20 correlation times) of that steady flow the rms of slope/error is 1.0-1.25
+  and 0-2 % of the windows show |slope| > 3 errors; over ~230 sqrt(R/g) (5 correlation
+  times) the rms is ~2 and 10-15 % do: so short a window cannot estimate its own error,
+  and a verdict on it can see a fluctuation as a trend.
 
 Verdict: a series is flat if ``|b| < n_sigma * err(b)`` (no trend detectable) or if the
 drift over the window, ``|b| T``, is below ``tolerance`` times the series' scale (the
