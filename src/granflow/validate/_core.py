@@ -11,7 +11,7 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["CheckResult", "compare", "skipped", "blocking_stderr", "block_means", "full_scale",
-           "scaled_full_suite"]
+           "scaled_full_suite", "replica_mean", "t_factor"]
 
 _FULL_SCALE = [1.0]
 
@@ -168,3 +168,28 @@ def ratio_stderr(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
     resid = num - r * den
     se = blocking_stderr(resid) / float(den.mean())
     return r, se
+
+
+# --------------------------------------------------------------------------- replicas
+def t_factor(dof: int, k_sigma: float = 3.0) -> float:
+    """The multiplier of a standard error estimated from ``dof + 1`` independent replicas
+    that gives the false-alarm rate of ``k_sigma`` for a known error: the Student-t
+    quantile with ``dof`` degrees of freedom at the two-sided tail probability of
+    ``k_sigma`` Gaussian sigmas (0.27 % for 3). 4.53 for 8 replicas, 9.22 for 4.
+
+    >>> round(t_factor(7), 2), round(t_factor(10**6), 2)
+    (4.53, 3.0)
+    """
+    p = 2.0 * stats.norm.sf(k_sigma)
+    return float(stats.t.isf(p / 2.0, dof))
+
+
+def replica_mean(values) -> tuple[float, float, int]:
+    """``(mean, stderr, dof)`` of independent replicas (one value per seed): the error from
+    their spread, ``std(ddof=1)/sqrt(n)``, with ``n - 1`` degrees of freedom. Unlike the
+    blocking error of one run it needs no assumption on how far the run's correlations
+    reach (a slow mode, an unfinished transient and too few blocks all show up as spread)."""
+    v = np.asarray(values, dtype=float)
+    if len(v) < 2:
+        return float(v.mean()) if len(v) else math.nan, math.nan, 0
+    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))), len(v) - 1

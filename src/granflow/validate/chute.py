@@ -15,9 +15,10 @@ and the whole down-slope pull:
 The first three are measured here independently of granflow.measure: wall impulses and
 dissipated energies straight from the engine's collision log (``L_PX``, ``L_PY``,
 ``L_DE``), <u>, <v> from the unwrapped displacements, binned in time; errors by block
-averaging. They hold only in a *steady* flow: the run discards a transient (verified for
-the case and seeds below: <u> levels off at t ~ 1000 sqrt(R/g)) and the note reports the
-drift of <u> between the two halves of the averaging window.
+averaging. They hold only in a *steady* flow: the run discards a transient (Type A: <u>
+levels off at t ~ 2000 sqrt(R/g), see :data:`SIZES`) and the note reports the drift of
+<u> between the two halves of the averaging window; :func:`check_steady` tests that drift
+over independent replicas.
 
 Cases: the paper's base case (10 x 4 disks, 30 deg, eps_p = 0.6, eps_w = 0.8) with the
 Type A wall (Fig. 3) and with the Type B wall (Figs. 9, 11), each with L = 10.5 R instead
@@ -41,7 +42,16 @@ import numpy as np
 from ..config import Config
 from ..engine import loop as L
 from ..simulation import Periodic, Simulation
-from ._core import CheckResult, blocking_stderr, compare, full_scale, ratio_stderr, skipped
+from ._core import (
+    CheckResult,
+    blocking_stderr,
+    compare,
+    full_scale,
+    ratio_stderr,
+    replica_mean,
+    skipped,
+    t_factor,
+)
 
 ANGLE = 30.0
 LENGTH = 10.5
@@ -58,15 +68,22 @@ class ChuteSizes:
     dt_bin: float = 1.0
 
 
-#: (quick, full) sizes per wall closure. Transients verified with seeds 1 and 2 over
-#: 4 x 10^4 sqrt(R/g) (Type A: <u> levels off at ~64 sqrt(gR) by t ~ 1000-2000, then
-#: fluctuates by +-3 on 10^3 time scales) and seed 1 over 2 x 10^4 (Type B: <u> ~ 11
-#: sqrt(gR) from t ~ 200 on).
+#: (quick, full) sizes per wall closure. Transients measured over 30 seeds with each
+#: event queue (the heap and the tournament tree), <u> in sqrt(gR) averaged over seeds:
+#: Type A 46 at t = 600-1000, 59 at 1000-1500, 63.7-64.0 at 1500-2000, then 64.4-65.0
+#: (2000-20000; it fluctuates by +-3.5 with an integrated correlation time of ~270
+#: sqrt(R/g)). The former quick transient of 1200 left the window's second half 2.0 +-
+#: 0.5 % faster than its first (both queues pooled); from 2000 on no drift is seen
+#: (-0.0 +- 0.5 %). Type B: 10.4-10.6 at t = 100-300, 10.9-11.2 from 300 on
+#: (correlation time ~70).
 SIZES = {
-    "A": {True: ChuteSizes(1200.0, 3000.0), False: ChuteSizes(2000.0, 20000.0)},
+    "A": {True: ChuteSizes(2500.0, 3000.0), False: ChuteSizes(2500.0, 20000.0)},
     "B": {True: ChuteSizes(500.0, 3000.0), False: ChuteSizes(1000.0, 20000.0)},
 }
 CLOSURES = ("A", "B")
+#: Independent runs (seeds 1..STEADY_REPLICAS) of :func:`check_steady`; seed 1 is the run
+#: the balances use.
+STEADY_REPLICAS = 4
 
 
 def chute_case(seed: int = 1, closure: str = "A", angle: float = ANGLE,
@@ -143,11 +160,46 @@ class ChuteRun:
     measure_error: str = ""
 
 
-def chute_run(quick: bool, seed: int = 1, closure: str = "A") -> ChuteRun:
+def _sizes(quick: bool, closure: str) -> ChuteSizes:
     sz = SIZES[closure][quick]
     if not quick and full_scale() != 1.0:
         sz = ChuteSizes(sz.transient, max(500.0, sz.average * full_scale()), sz.dt_bin)
-    return _chute_run(sz, seed, closure)
+    return sz
+
+
+def chute_run(quick: bool, seed: int = 1, closure: str = "A") -> ChuteRun:
+    return _chute_run(_sizes(quick, closure), seed, closure)
+
+
+@lru_cache(maxsize=16)
+def _u_series(sz: ChuteSizes, seed: int, closure: str) -> np.ndarray:
+    """<u> per bin of the averaging window of a bare run (no measurement attached) of
+    the same case and sizes as :func:`chute_run`: the replicas of :func:`check_steady`."""
+    sim = Simulation(chute_case(seed, closure))
+    sim.run(time=sz.transient)
+    n_bins = int(round(sz.average / sz.dt_bin))
+    t0 = sim.state.time
+    disp = _Displacements()
+    disp.fire(sim)
+    sim.attach(disp, Periodic(sz.dt_bin, phase=t0))
+    sim.run(time=n_bins * sz.dt_bin)
+    x = np.array(disp.x)[: n_bins + 1]
+    t = np.array(disp.t)[: n_bins + 1]
+    return np.diff(x) / np.diff(t) / sim.state.n
+
+
+def steady_replicas(quick: bool = True, closure: str = "A") -> list[np.ndarray]:
+    """<u> per bin of the averaging windows of seeds 1..:data:`STEADY_REPLICAS` (seed 1:
+    the run of the balances)."""
+    sz = _sizes(quick, closure)
+    return [chute_run(quick, closure=closure).u] + [
+        _u_series(sz, seed, closure) for seed in range(2, STEADY_REPLICAS + 1)]
+
+
+def _half_drift(u: np.ndarray) -> float:
+    """(mean of the second half - mean of the first half) / mean."""
+    h = len(u) // 2
+    return (float(u[h:2 * h].mean()) - float(u[:h].mean())) / float(u.mean())
 
 
 @lru_cache(maxsize=4)
@@ -216,31 +268,43 @@ def _attach_measure(sim: Simulation, cfg: Config, window: float):
 def _drift_note(r: ChuteRun) -> str:
     h = len(r.u) // 2
     u1, u2 = r.u[:h].mean(), r.u[h:].mean()
-    se = 2.0 * blocking_stderr(r.u)  # error of a difference of two half-window means
-    return (f"<u> = {r.u.mean():.2f}; halves {u1:.2f} / {u2:.2f} (drift {(u2 - u1) / se:+.1f} "
-            f"sigma); {r.collisions} collisions in {len(r.u) * r.dt:g} sqrt(R/g)")
+    return (f"<u> = {r.u.mean():.2f}; halves {u1:.2f} / {u2:.2f} (drift "
+            f"{(u2 - u1) / r.u.mean():+.1%}, see check_steady); {r.collisions} collisions in "
+            f"{len(r.u) * r.dt:g} sqrt(R/g)")
 
 
 def check_steady(quick: bool = True, closure: str = "A") -> CheckResult:
-    """The precondition of the balances: the averaging window is steady. The mean <u> of
-    its second half minus that of its first half, relative to <u>, must be zero within
-    3 sigma, sigma = 2x the blocking error of the whole window's mean (the error of the
-    difference of two independent half-window means; blocking the whole window reaches
-    longer blocks: <u> of this small system fluctuates on ~10^3 sqrt(R/g))."""
+    """The precondition of the balances: the averaging window is steady, i.e. the transient
+    discarded before it is long enough. The drift of <u> between the window's halves,
+    ``(<u>_2 - <u>_1) / <u>``, averaged over :data:`STEADY_REPLICAS` independent runs of
+    the same case (seeds 1-4, seed 1 the balances' run), must be zero; the error is
+    their spread (``std/sqrt(4)``, 3 degrees of freedom) and ``k_sigma`` the Student-t
+    quantile 9.22 of a 3-sigma (0.27 %) false-alarm rate
+    (:func:`granflow.validate._core.t_factor`).
+
+    Why replicas: a window of 3000 sqrt(R/g) is only ~11 integrated correlation times of
+    <u> (Type A), and the old error, twice the blocking error of the window's mean, was
+    half the true spread of the drift (0.020 against 0.035-0.040 over 30 seeds of each
+    event queue; Type B 0.028 against 0.036-0.049): the old single-run check failed for
+    9 (tree) and 6 (heap) of 30 seeds with Type A and its former transient of 1200, and
+    for 4 of 30 with a transient of 2000. What the replicas test is the protocol: a
+    transient that is not over drifts every seed's window the same way (the former 1200
+    left +2.0 +- 0.5 %; a transient of 600 leaves tens of per cent)."""
+    rs = steady_replicas(quick, closure)
     r = chute_run(quick, closure=closure)
-    h = len(r.u) // 2
-    u1, u2 = r.u[:h], r.u[h:2 * h]
+    drifts = [_half_drift(u) for u in rs]
+    d, se, dof = replica_mean(drifts)
     um = float(r.u.mean())
-    d = (float(u2.mean()) - float(u1.mean())) / um
-    se = 2.0 * blocking_stderr(r.u) / um
     verdict = ""
     if r.measure_summary and "steady_state" in r.measure_summary:
-        verdict = f"; granflow.measure verdict: {r.measure_summary['steady_state']}"
+        verdict = f"; granflow.measure verdict (seed 1): {r.measure_summary['steady_state']}"
+    per = ", ".join(f"{x:+.3f}" for x in drifts)
     return compare(f"chute steady ({closure})", "<u> drift, 2nd - 1st half / <u>", d, se, 0.0,
                    "steady state", allowance=0.0, n_particles=r.n, why="none",
-                   group="chute", size_sensitive=True,
+                   k_sigma=t_factor(dof), group="chute", size_sensitive=True,
                    note=f"transient {r.transient:g}, window {len(r.u) * r.dt:g} sqrt(R/g); "
-                        f"<u> = {um:.2f} sqrt(gR)" + verdict, seconds=r.seconds)
+                        f"<u> = {um:.2f} sqrt(gR) (seed 1); drifts of seeds 1-{len(rs)}: "
+                        f"{per}" + verdict, seconds=r.seconds)
 
 
 def check_wall_impulse_ratio(quick: bool = True, closure: str = "A") -> CheckResult:

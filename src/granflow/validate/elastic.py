@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats
 
 from .. import theory
-from ._core import CheckResult, blocking_stderr, compare, full_scale
+from ._core import CheckResult, blocking_stderr, compare, full_scale, replica_mean, t_factor
 from ._runs import elastic_box_run
 
 #: Area fractions of the equation-of-state checks.
@@ -36,9 +37,16 @@ class BoxSizes:
     meas_per_particle: float  # measurement, collisions per particle
     n_bins: int = 1024  # time bins of the virial (block averaging)
     n_snap: int = 256  # velocity snapshots
+    #: the kurtosis and equipartition checks: independent replicas (seeds 1..replicas),
+    #: each equilibrated like the single run (eq_per_particle) and measured for
+    #: replica_meas collisions per particle (scaled like meas_per_particle in the full
+    #: suite)
+    replicas: int = 6
+    replica_meas: float = 500.0
 
 
-SIZES = {True: BoxSizes(32, 200.0, 2000.0), False: BoxSizes(64, 300.0, 2000.0)}
+SIZES = {True: BoxSizes(32, 200.0, 2000.0),
+         False: BoxSizes(64, 300.0, 2000.0, replica_meas=800.0)}
 
 
 def _run(nu: float, quick: bool, b: float = -1.0):
@@ -48,6 +56,40 @@ def _run(nu: float, quick: bool, b: float = -1.0):
                            eq_per_particle=s.eq_per_particle,
                            meas_per_particle=s.meas_per_particle * f, n_bins=s.n_bins,
                            n_snap=s.n_snap)
+
+
+@dataclass(frozen=True)
+class Replica:
+    """What the replica checks keep of one run (not its velocities)."""
+
+    n: int
+    seed: int
+    kurtosis: float  # mean over the snapshots of the per-snapshot excess kurtosis
+    kurtosis_blocking: float  # its blocking error within the run (for the note)
+    t_rot: float  # mean T_rot = 2 K_rot / N over the snapshots
+    t_tr: float  # mean T_tr = K_cm / (N - 1)
+    seconds: float
+
+
+@lru_cache(maxsize=64)
+def _replica(n_side: int, nu: float, b: float, seed: int, eq: float, meas: float,
+             n_snap: int) -> Replica:
+    r = elastic_box_run.__wrapped__(n_side, nu, b=b, seed=seed, eq_per_particle=eq,
+                                    meas_per_particle=meas, n_snap=n_snap)
+    k = snapshot_kurtosis(_pooled_components(r))
+    return Replica(n=r.n, seed=seed, kurtosis=float(k.mean()),
+                   kurtosis_blocking=blocking_stderr(k),
+                   t_rot=float(np.mean(2.0 * r.k_rot / r.n)),
+                   t_tr=float(np.mean(r.k_tr / (r.n - 1))), seconds=r.seconds)
+
+
+def replicas(nu: float, quick: bool = True, b: float = -1.0) -> list[Replica]:
+    """The independent replicas of the kurtosis (b = -1) and equipartition (b = +1)
+    checks: seeds 1..``replicas`` of :data:`SIZES`, memoized."""
+    s = SIZES[quick]
+    f = 1.0 if quick else full_scale()
+    return [_replica(s.n_side, float(nu), float(b), seed, s.eq_per_particle,
+                     s.replica_meas * f, s.n_snap) for seed in range(1, s.replicas + 1)]
 
 
 def _finite_size_allowance(n: int) -> float:
@@ -152,15 +194,31 @@ def check_maxwell_kurtosis(nu: float, quick: bool = True) -> CheckResult:
     the exact microcanonical value -3/N: for fixed energy and momentum the 2N - 2
     translational components lie on a sphere, and a component's excess kurtosis is
     -6/(D + 2) with D = 2N - 2. Per snapshot ``2N sum x^4 / (sum x^2)^2 - 3`` (the mean is
-    exactly zero in the centre-of-mass frame), blocked over snapshots."""
-    r = _run(nu, quick)
-    x = _pooled_components(r)
-    k = snapshot_kurtosis(x)
-    ref = -3.0 / r.n
-    return compare(f"kurtosis(nu={nu:g})", "excess kurtosis of u, v", float(k.mean()),
-                   blocking_stderr(k), ref, "Maxwell, -3/N microcanon.",
-                   allowance=0.0, n_particles=r.n, why="exact", group="elastic box",
-                   size_sensitive=True, note=f"{len(k)} snapshots of {x.shape[1]} components")
+    exactly zero in the centre-of-mass frame), averaged over a run's snapshots.
+
+    Value and error from independent replicas (:func:`replicas`: 6 seeds, each
+    equilibrated like the single run of :func:`check_compressibility`): the mean of the
+    runs' means, its standard error from their spread (5 degrees of freedom), and the
+    pass rule has the 0.27 % two-sided false-alarm rate of 3 sigma, i.e. ``k_sigma`` =
+    the Student-t quantile 5.51 (:func:`granflow.validate._core.t_factor`). The blocking
+    error of a single run understated the spread of runs: at N = 4096 and 500 collisions
+    per particle (256 snapshots, 2 collisions per particle apart, lag-1 correlation 0.3)
+    it was 0.0038 against a seed-to-seed standard deviation of 0.0054 (30 seeds of each
+    event queue), and 2 of the 30 seeds of each queue failed the old 3-sigma check. The
+    equilibration matters at this resolution: replicas equilibrated for 100 collisions
+    per particle (5 times the ~20 the uniform start's -1.2 takes to relax) gave
+    +0.0076 +- 0.0019 over the next 200 at N = 4096, eight seeds."""
+    rs = replicas(nu, quick)
+    n = rs[0].n
+    mean, se, dof = replica_mean([r.kurtosis for r in rs])
+    ref = -3.0 / n
+    per = ", ".join(f"{r.kurtosis:+.4f}" for r in rs)
+    return compare(f"kurtosis(nu={nu:g})", "excess kurtosis of u, v", mean, se, ref,
+                   "Maxwell, -3/N microcanon.", allowance=0.0, n_particles=n, why="exact",
+                   k_sigma=t_factor(dof), group="elastic box", size_sensitive=True,
+                   note=f"{len(rs)} replicas (seed 1..{len(rs)}): {per}; error from their "
+                        f"spread (a run's blocking error {rs[0].kurtosis_blocking:.2g})",
+                   seconds=sum(r.seconds for r in rs))
 
 
 def check_equipartition(quick: bool = True, nu: float = NU_ROUGH) -> CheckResult:
@@ -168,16 +226,21 @@ def check_equipartition(quick: bool = True, nu: float = NU_ROUGH) -> CheckResult
     module's conventions T_tr = m<v'^2>/2 = K_cm/(N - 1) per translational dof and
     T_rot = I<w^2> = 2 K_rot / N (granflow.theory.cooling). Microcanonical equipartition
     is exact for these dof counts; the start has T_rot/T_tr = 1/2 (uniform spins and
-    velocities of the same scale), so the check can fail if the tangential impulse
-    does not exchange energy correctly."""
-    r = _run(nu, quick, b=1.0)
-    t_tr = r.k_tr / (r.n - 1)
-    t_rot = 2.0 * r.k_rot / r.n
-    ratio = t_rot / t_tr
-    e_rel = abs(r.e_tot_end - r.e_tot_start) / r.e_tot_start
+    velocities of the same scale; it relaxes within ~6 collisions per particle), so the
+    check can fail if the tangential impulse does not exchange energy correctly.
+
+    Per replica the ratio of the mean temperatures over its snapshots (the mean of the
+    per-snapshot ratios is biased by +1/(N - 2): the rotational energy fraction is
+    Beta-distributed); value and error from independent replicas as for
+    :func:`check_maxwell_kurtosis` (6 seeds, ``k_sigma`` = t quantile 5.51). The
+    blocking error of one run (0.0019 at N = 4096, 500 collisions per particle)
+    understated the seed-to-seed spread (0.0023, 60 seeds of each event queue)."""
+    rs = replicas(nu, quick, b=1.0)
+    n = rs[0].n
+    mean, se, dof = replica_mean([r.t_rot / r.t_tr for r in rs])
+    per = ", ".join(f"{r.t_rot / r.t_tr:.4f}" for r in rs)
     return compare("T_rot/T_tr (b=+1)", "rotational / translational temperature",
-                   float(ratio.mean()), blocking_stderr(ratio), 1.0,
-                   "equipartition", allowance=0.0,
-                   n_particles=r.n, why="exact", group="elastic box",
-                   note=f"nu={nu:g}, e=1, b=+1; total KE drift {e_rel:.1e}",
-                   seconds=r.seconds)
+                   mean, se, 1.0, "equipartition", allowance=0.0,
+                   n_particles=n, why="exact", k_sigma=t_factor(dof), group="elastic box",
+                   note=f"nu={nu:g}, e=1, b=+1; {len(rs)} replicas: {per}",
+                   seconds=sum(r.seconds for r in rs))
