@@ -9,7 +9,11 @@ memoized, so each is simulated once per process.
 
 Pass rule: ``|value - reference| <= max(3 sigma, allowance)``, the allowance being a
 stated systematic (finite size, the accuracy of the reference, round-off, the collapse
-guard); each check's docstring says where its allowance comes from. A check that cannot
+guard); each check's docstring says where its allowance comes from. Where sigma comes
+from the spread of a few independent replicas (the kurtosis, equipartition and
+chute-steady checks: a single run's blocking error understated it), the 3 becomes the
+Student-t quantile with the same 0.27 % false-alarm rate (``CheckResult.k_sigma``;
+:func:`granflow.validate._core.t_factor`). A check that cannot
 run (the measurement package has not landed) is ``skip``, not ``pass``.
 
 Sizes: ``quick=True`` is what CI runs (< ~2 minutes on one core, compilation cached);
