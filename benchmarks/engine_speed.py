@@ -127,15 +127,17 @@ def main() -> None:
     print(f"memory latency (dependent loads): {lat}")
     print(f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
           f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}")
-    base = None
+    base: list[float] = []  # us per collision of (a) transient and (a) steady
     for name, cfg, warm, timed in cases(args.quick):
         n, dt, d, _ = measure(cfg, warm, timed)
         coll = d["collisions"]
         us = 1e6 * dt / coll
-        base = base or us
+        if len(base) < 2:
+            base.append(us)
         print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
               f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
-              f" {d['events'] / coll:>11.2f}   (x{us / base:.2f} of a)")
+              f" {d['events'] / coll:>11.2f}   (cost x{us / base[0]:.2f} of a transient,"
+              f" x{us / base[-1]:.2f} of a steady)")
     lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
     print(f"memory latency after the cases: {lat}")
     if args.scaling:

@@ -214,9 +214,11 @@ def _image_row(iy, sc, dx0, dx1):
 
 @njit(cache=True, inline="always")
 def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radius, tref,
-          head, nxt, wrap, geom_f, geom_i):
+          head, nxt, wrap, geom_f, geom_i, sigma_uni):
     """Earliest pair contact of ``i`` with the particles in cells ``cx+dx0..cx+dx1`` x
-    ``cy+dy0..cy+dy1`` (periodic images included). Returns (dt, j, Kx, Ky)."""
+    ``cy+dy0..cy+dy1`` (periodic images included). Returns (dt, j, Kx, Ky).
+    ``sigma_uni > 0``: every disk has this contact distance (equal radii), so the
+    neighbours' radii are not read."""
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
     gx = geom_f[G_GX]
@@ -252,8 +254,9 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
             while j >= 0:
                 if j != i:
                     xj, yj, vxj, vyj = _state_at(j, t, pos, vel, tref, gx, gy)
+                    sig = sigma_uni if sigma_uni > 0.0 else ri + radius[j]
                     tt = pair_time(xj + shx - xi, yj + iy * ly - yi, vxj + shv - vxi,
-                                   vyj - vyi, ri + radius[j])
+                                   vyj - vyi, sig)
                     if tt < best:
                         best = tt
                         bj = j
@@ -267,7 +270,7 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
 def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
              ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
              pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
-             crossed):
+             crossed, sigma_uni):
     """Predict particle ``i``'s next event at time ``t`` and store it (not in the queue).
 
     ``crossed = -1``: scan the whole 3x3 neighbourhood. ``crossed = d`` (0: -x, 1: +x,
@@ -303,7 +306,8 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
         else:
             dy0 = 1
     best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1,
-                               pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i)
+                               pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i,
+                               sigma_uni)
     tpair = t + best
     if keep_pair:
         pj = pr_partner[i]
@@ -404,7 +408,7 @@ def _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
     epochs), so that the event loop holds the only inlined copy."""
     _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
              ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed)
+             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed, 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -615,10 +619,22 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
     gx = geom_f[G_GX]
     gy = geom_f[G_GY]
     t_c = geom_f[G_TC]
+    tc_on = t_c > 0.0
+    one_species = pair_params.shape[0] == 1
     tol = geom_f[G_TOL]
     vmin = geom_f[G_VMIN]
     ule = geom_f[G_LE_U] if geom_i[G_YMODE] == YMODE_PERIODIC else 0.0
     n = pos.shape[0]
+    # equal disks (checked at every call: the state may have been replaced)
+    r_uni = radius[0]
+    m_uni = mass[0]
+    i_uni = inertia[0]
+    uniform = True
+    for k in range(n):
+        if radius[k] != r_uni or mass[k] != m_uni or inertia[k] != i_uni:
+            uniform = False
+            break
+    sigma_uni = 2.0 * r_uni if uniform else 0.0
     regrid = geom_i[G_REGRID]
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
@@ -697,8 +713,11 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             dist = math.sqrt(dx * dx + dy * dy)
             nxv = dx / dist
             nyv = dy / dist
-            si = species[i]
-            sj = species[j]
+            si = 0
+            sj = 0
+            if not one_species:  # else no need to read them (a cache line per disk)
+                si = species[i]
+                sj = species[j]
             e = pair_params[si, sj, 0]
             b = pair_params[si, sj, 1]
             mu = pair_params[si, sj, 2]
@@ -706,7 +725,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             gvy = vel[i, 1] - vel[j, 1]
             gn = gvx * nxv + gvy * nyv
             tcflag = 0.0
-            if te - last_coll[i] < t_c or te - last_coll[j] < t_c:
+            if tc_on and (te - last_coll[i] < t_c or te - last_coll[j] < t_c):
                 e = 1.0
                 tcflag = 1.0
                 counters[C_TC_PAIR] += 1
@@ -714,12 +733,20 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             if sep < vmin:  # collapse guard: no collision separates slower than vmin
                 sep = vmin
                 counters[C_FLOOR_PAIR] += 1
-            ri = radius[i]
-            rj = radius[j]
-            mi = mass[i]
-            mj = mass[j]
-            ii = inertia[i]
-            ij = inertia[j]
+            if uniform:  # equal disks: three cache lines per disk not read
+                ri = r_uni
+                rj = r_uni
+                mi = m_uni
+                mj = m_uni
+                ii = i_uni
+                ij = i_uni
+            else:
+                ri = radius[i]
+                rj = radius[j]
+                mi = mass[i]
+                mj = mass[j]
+                ii = inertia[i]
+                ij = inertia[j]
             pn, pt = pair_impulse_sep(nxv, nyv, gvx, gvy, spin[i], spin[j], ri, rj, mi, mj,
                                       ii, ij, sep, b, mu)
             px = pn * nxv - pt * nyv
@@ -735,8 +762,9 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             spin[j] -= rj * pt / ij
             count[i] += 1
             count[j] += 1
-            last_coll[i] = te
-            last_coll[j] = te
+            if tc_on:  # only the TC model reads it (one cache line less per disk if off)
+                last_coll[i] = te
+                last_coll[j] = te
             n_coll += 1
             counters[C_PAIR] += 1
             if log_cap > 0:
@@ -765,15 +793,20 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             uw = walls[w, W_U]
             e = walls[w, W_E]
             tcflag = 0.0
-            if te - last_coll[i] < t_c:
+            if tc_on and te - last_coll[i] < t_c:
                 e = 1.0
                 tcflag = 1.0
                 counters[C_TC_WALL] += 1
             gvx = vel[i, 0] - uw
             gvy = vel[i, 1]
-            ri = radius[i]
-            mi = mass[i]
-            ii = inertia[i]
+            if uniform:
+                ri = r_uni
+                mi = m_uni
+                ii = i_uni
+            else:
+                ri = radius[i]
+                mi = mass[i]
+                ii = inertia[i]
             gn = gvy * nyv
             gt = -gvx * nyv + ri * spin[i]
             sep = e * gn
@@ -797,7 +830,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             e1 = (0.5 * mi * ((vel[i, 0] - uw) ** 2 + vel[i, 1] ** 2)
                   + 0.5 * ii * spin[i] ** 2)
             count[i] += 1
-            last_coll[i] = te
+            if tc_on:
+                last_coll[i] = te
             n_coll += 1
             counters[C_WALL] += 1
             if log_cap > 0:
@@ -866,7 +900,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 crossed = -1
             _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
                      ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed)
+                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed,
+                     sigma_uni)
             queue_update(ev_time, qt, qi, k)
         if stale:
             continue
