@@ -91,7 +91,7 @@ def test_checkpoint_with_int64_index_arrays_resumes(tmp_path):
     a.run(collisions=3_000)
     ck = read_checkpoint(save_checkpoint(tmp_path / "c.h5", a))
     assert ck.engine["cell"].dtype == np.int32  # as written now
-    for k in ("cell", "nxt", "prv", "queue_i", "ev_img", "pr_partner"):
+    for k in ("cell", "nxt", "prv", "queue_i", "pr_img", "pr_partner"):
         ck.engine[k] = ck.engine[k].astype(np.int64)  # as an older granflow wrote them
     b = ck.simulation(CFG)
     assert b.engine.cell.dtype == np.int32

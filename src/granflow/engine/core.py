@@ -38,8 +38,6 @@ class EngineArrays:
     ev_time: np.ndarray
     ev_kind: np.ndarray
     ev_partner: np.ndarray
-    ev_pcount: np.ndarray
-    ev_img: np.ndarray
     pr_time: np.ndarray
     pr_partner: np.ndarray
     pr_pcount: np.ndarray
@@ -60,7 +58,6 @@ class EngineArrays:
             nxt=np.full(n, -1, i32), prv=np.full(n, -1, i32), count=np.zeros(n, i64),
             ev_time=np.full(n + 1, np.inf), ev_kind=np.zeros(n, i32),
             ev_partner=np.full(n, -1, i32),
-            ev_pcount=np.zeros(n, i64), ev_img=np.zeros((n, 2), i32),
             pr_time=np.full(n, np.inf), pr_partner=np.full(n, -1, i32),
             pr_pcount=np.zeros(n, i64), pr_img=np.zeros((n, 2), i32),
             queue_t=np.full(queue_size(n + 1), np.inf),
@@ -91,7 +88,7 @@ def initialize(state, eng: EngineArrays) -> None:
     """(Re)build the cells and predict every event from the state as it is."""
     L.initialize(state.time, state.pos, state.vel, state.radius, state.tref, eng.cell,
                  eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time, eng.ev_kind,
-                 eng.ev_partner, eng.ev_pcount, eng.ev_img, eng.pr_time, eng.pr_partner,
+                 eng.ev_partner, eng.pr_time, eng.pr_partner,
                  eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i, eng.geom_f, eng.geom_i,
                  eng.walls)
 
@@ -102,7 +99,7 @@ def advance(state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collis
     return L.advance(state.clock, state.pos, state.vel, state.spin, state.radius, state.mass,
                      state.inertia, state.species, state.tref, eng.last_coll, eng.cell,
                      eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time,
-                     eng.ev_kind, eng.ev_partner, eng.ev_pcount, eng.ev_img, eng.pr_time,
+                     eng.ev_kind, eng.ev_partner, eng.pr_time,
                      eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i,
                      eng.geom_f, eng.geom_i, eng.walls, eng.pair_params, eng.counters, log,
                      eng.diag, float(t_stop), int(max_collisions), int(max_events))

@@ -268,7 +268,7 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
 
 @njit(cache=True, inline="always")
 def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+             ev_time, ev_kind, ev_partner,
              pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
              crossed, sigma_uni):
     """Predict particle ``i``'s next event at time ``t`` and store it (not in the queue).
@@ -323,7 +323,7 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
     pr_img[i, 1] = bky
 
     _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, pr_img,
-            ev_time, ev_kind, ev_partner, ev_pcount, ev_img, geom_f, geom_i, walls)
+            ev_time, ev_kind, ev_partner, geom_f, geom_i, walls)
 
 
 @njit(cache=True, inline="always")
@@ -334,7 +334,7 @@ def _grid_x(t, geom_f):
 
 @njit(cache=True, inline="always")
 def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, pr_img,
-            ev_time, ev_kind, ev_partner, ev_pcount, ev_img, geom_f, geom_i, walls):
+            ev_time, ev_kind, ev_partner, geom_f, geom_i, walls):
     """Choose i's next event: its stored best pair event, a wall, or a cell crossing."""
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
@@ -393,21 +393,17 @@ def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, 
 
     ev_time[i] = tbest
     ev_kind[i] = kind
-    ev_partner[i] = partner
-    if kind == EV_PAIR:
-        ev_pcount[i] = pr_pcount[i]
-        ev_img[i, 0] = pr_img[i, 0]
-        ev_img[i, 1] = pr_img[i, 1]
+    ev_partner[i] = partner  # a pair event's partner count and image are pr_*'s
 
 
 @njit(**KERNEL)
 def _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                  ev_time, ev_kind, ev_partner,
                   pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed):
     """:func:`_predict`, out of line (for the rare callers: start-up, Lees-Edwards
     epochs), so that the event loop holds the only inlined copy."""
     _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-             ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+             ev_time, ev_kind, ev_partner,
              pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed, 0.0)
 
 
@@ -447,7 +443,7 @@ def _cell_of(x, y, geom_f, geom_i):
 
 
 @njit(**KERNEL)
-def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
             pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
     """Let the cell grid follow the mean flow: set its velocity to the mean u now.
 
@@ -468,8 +464,8 @@ def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner, ev_pc
     for i in range(n):
         xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
         _finish(i, t, xi, yi, vxi, vyi, radius[i], cell[i] % nx, cell[i] // nx, pr_time,
-                pr_partner, pr_pcount, pr_img, ev_time, ev_kind, ev_partner, ev_pcount,
-                ev_img, geom_f, geom_i, walls)
+                pr_partner, pr_pcount, pr_img, ev_time, ev_kind, ev_partner,
+                geom_f, geom_i, walls)
     queue_build(ev_time, qt, qi)
 
 
@@ -518,7 +514,7 @@ def _next_epoch(t, geom_f):
 
 @njit(**KERNEL)
 def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
-               ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+               ev_time, ev_kind, ev_partner,
                pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
     """Build the cell lists, predict every particle's first event and build the queue.
 
@@ -541,7 +537,7 @@ def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
     for i in range(n):
         pr_partner[i] = -1
         _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                 ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                 ev_time, ev_kind, ev_partner,
                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
     ev_time[n] = _next_epoch(t, geom_f) if geom_i[G_YMODE] == YMODE_PERIODIC else INF
     queue_build(ev_time, qt, qi)
@@ -604,7 +600,7 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
 @njit(**KERNEL)
 def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_coll,
             cell, head, nxt, prv, wrap, count,
-            ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+            ev_time, ev_kind, ev_partner,
             pr_time, pr_partner, pr_pcount, pr_img, qt, qi,
             geom_f, geom_i, walls, pair_params, counters, log, diag,
             t_stop, max_collisions, max_events):
@@ -665,7 +661,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 cyk = cell[k] // nx
                 if cyk == 0 or cyk == ny - 1:
                     _predict_call(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                                  ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                                  ev_time, ev_kind, ev_partner,
                                   pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
                                   -1)
                     queue_update(ev_time, qt, qi, k)
@@ -681,7 +677,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             # a stale event (the partner collided since) is only re-predicted, at its
             # own time (valid: nothing happens before it), not at the clock, so that
             # where a run was stopped and resumed cannot change the round-off
-            stale = count[j] != ev_pcount[i]
+            stale = count[j] != pr_pcount[i]
         if stale:
             counters[C_STALE] += 1
         else:
@@ -700,8 +696,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
         elif kind == EV_PAIR:
             _advance_particle(i, te, pos, vel, tref, gx, gy)
             _advance_particle(j, te, pos, vel, tref, gx, gy)
-            ix = ev_img[i, 0] + wrap[j, 0] - wrap[i, 0]
-            iy = ev_img[i, 1] + wrap[j, 1] - wrap[i, 1]
+            ix = pr_img[i, 0] + wrap[j, 0] - wrap[i, 0]
+            iy = pr_img[i, 1] + wrap[j, 1] - wrap[i, 1]
             shx = ix * lx
             shv = 0.0
             if iy != 0 and ule != 0.0:
@@ -899,7 +895,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 k = p1
                 crossed = -1
             _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                     ev_time, ev_kind, ev_partner, ev_pcount, ev_img,
+                     ev_time, ev_kind, ev_partner,
                      pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed,
                      sigma_uni)
             queue_update(ev_time, qt, qi, k)
@@ -908,7 +904,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
         if (regrid > 0 and kind != EV_CELL
                 and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0):
             _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-                    ev_pcount, ev_img, pr_time, pr_partner, pr_pcount, pr_img, qt,
+                    pr_time, pr_partner, pr_pcount, pr_img, qt,
                     qi, geom_f, geom_i, walls)
         if debug:
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
