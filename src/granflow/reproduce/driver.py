@@ -217,13 +217,6 @@ def _limitations() -> list[str]:
         "Figs. 9 and 10's experimental data (Augenstein & Hogg 1978; Ridgway & Rupp 1970) are "
         "not in the reference material: granflow's profiles are shown alone.",
         "nu_m is derived (sliding double rows), not Campbell's thesis value.",
-        "Trajectories depend on the sampling: a time-triggered observer (Periodic, as "
-        "granflow.measure's sampler) stops the event loop at its instants and the run then "
-        "follows a different (equally valid) trajectory than without it, contrary to the "
-        "engine's stated invariant (collision-triggered observers do not). So the same TOML "
-        "run with `granflow run` (another sampling interval) ends in a different realization; "
-        "statistics agree within the seed scatter, individual end states (e.g. which seed "
-        "jams) need not.",
         "Errors of the coarsened (1 R, 2 R) profiles are propagated from the strips' as if "
         "the strips were independent; across seeds the larger of the propagated error and "
         "the seed scatter is used.",
