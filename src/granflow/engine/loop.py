@@ -171,6 +171,16 @@ def _le_offset(t, geom_f, geom_i):
 
 
 @njit(cache=True, inline="always")
+def _disk(k, uniform, r_uni, m_uni, i_uni, radius, mass, inertia):
+    """Radius, mass and moment of inertia of disk ``k``: the common values if every disk
+    has the same (``uniform``), which saves reading three arrays (three cache lines) per
+    disk of a collision."""
+    if uniform:
+        return r_uni, m_uni, i_uni
+    return radius[k], mass[k], inertia[k]
+
+
+@njit(cache=True, inline="always")
 def _wrap_row(ncy, ny, periodic_y):
     """A neighbouring cell row: ``(row, image, inside)``; ``image`` is -1 / +1 for a row
     seen through the periodic boundary below / above, ``inside`` is false for a row
@@ -729,20 +739,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             if sep < vmin:  # collapse guard: no collision separates slower than vmin
                 sep = vmin
                 counters[C_FLOOR_PAIR] += 1
-            if uniform:  # equal disks: three cache lines per disk not read
-                ri = r_uni
-                rj = r_uni
-                mi = m_uni
-                mj = m_uni
-                ii = i_uni
-                ij = i_uni
-            else:
-                ri = radius[i]
-                rj = radius[j]
-                mi = mass[i]
-                mj = mass[j]
-                ii = inertia[i]
-                ij = inertia[j]
+            ri, mi, ii = _disk(i, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
+            rj, mj, ij = _disk(j, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
             pn, pt = pair_impulse_sep(nxv, nyv, gvx, gvy, spin[i], spin[j], ri, rj, mi, mj,
                                       ii, ij, sep, b, mu)
             px = pn * nxv - pt * nyv
@@ -795,14 +793,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 counters[C_TC_WALL] += 1
             gvx = vel[i, 0] - uw
             gvy = vel[i, 1]
-            if uniform:
-                ri = r_uni
-                mi = m_uni
-                ii = i_uni
-            else:
-                ri = radius[i]
-                mi = mass[i]
-                ii = inertia[i]
+            ri, mi, ii = _disk(i, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
             gn = gvy * nyv
             gt = -gvx * nyv + ri * spin[i]
             sep = e * gn
