@@ -141,6 +141,23 @@ class _Displacements:
         self.y.append(float(p[:, 1].sum()))
 
 
+def _attach_displacements(sim: Simulation, dt: float) -> _Displacements:
+    """A :class:`_Displacements` fired now and then every ``dt`` (the averaging bins)."""
+    disp = _Displacements()
+    disp.fire(sim)
+    sim.attach(disp, Periodic(dt, phase=sim.state.time))
+    return disp
+
+
+def _mean_velocities(disp: _Displacements, n_bins: int, n: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``(<u>, <v>)`` per bin, over ``n`` disks, from the first ``n_bins`` bins."""
+    x = np.array(disp.x)[: n_bins + 1]
+    y = np.array(disp.y)[: n_bins + 1]
+    t = np.array(disp.t)[: n_bins + 1]
+    return np.diff(x) / np.diff(t) / n, np.diff(y) / np.diff(t) / n
+
+
 @dataclass
 class ChuteRun:
     n: int
@@ -178,14 +195,9 @@ def _u_series(sz: ChuteSizes, seed: int, closure: str) -> np.ndarray:
     sim = Simulation(chute_case(seed, closure))
     sim.run(time=sz.transient)
     n_bins = int(round(sz.average / sz.dt_bin))
-    t0 = sim.state.time
-    disp = _Displacements()
-    disp.fire(sim)
-    sim.attach(disp, Periodic(sz.dt_bin, phase=t0))
+    disp = _attach_displacements(sim, sz.dt_bin)
     sim.run(time=n_bins * sz.dt_bin)
-    x = np.array(disp.x)[: n_bins + 1]
-    t = np.array(disp.t)[: n_bins + 1]
-    return np.diff(x) / np.diff(t) / sim.state.n
+    return _mean_velocities(disp, n_bins, sim.state.n)[0]
 
 
 def steady_replicas(quick: bool = True, closure: str = "A") -> list[np.ndarray]:
@@ -217,9 +229,7 @@ def _chute_run(sz: ChuteSizes, seed: int, closure: str) -> ChuteRun:
     t_end = t0 + n_bins * sz.dt_bin
     meas, meas_err = _attach_measure(sim, cfg, n_bins * sz.dt_bin)
     bins = sim.attach(_ChuteBins(t0, sz.dt_bin, n_bins))
-    disp = _Displacements()
-    disp.fire(sim)
-    sim.attach(disp, Periodic(sz.dt_bin, phase=t0))
+    disp = _attach_displacements(sim, sz.dt_bin)
     c0 = sim.collisions
     if meas is not None:
         try:
@@ -229,12 +239,8 @@ def _chute_run(sz: ChuteSizes, seed: int, closure: str) -> ChuteRun:
             meas = None
     if sim.state.time < t_end:
         sim.run(time=t_end - sim.state.time)
-    x = np.array(disp.x)[: n_bins + 1]
-    y = np.array(disp.y)[: n_bins + 1]
-    t = np.array(disp.t)[: n_bins + 1]
     n = sim.state.n
-    u = np.diff(x) / np.diff(t) / n
-    v = np.diff(y) / np.diff(t) / n
+    u, v = _mean_velocities(disp, n_bins, n)
     profiles = summary = None
     if meas is not None:
         try:
