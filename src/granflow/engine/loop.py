@@ -653,7 +653,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
     while True:
         i = qi[1]
         j = -1
-        te = ev_time[i]
+        te = qt[1]  # the root holds the earliest time: ev_time[i], already in the cache
         if te > t_stop:
             clock[0] = t_stop
             return 0
