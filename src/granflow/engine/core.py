@@ -56,11 +56,11 @@ class EngineArrays:
         return cls(
             geom_f=geom_f, geom_i=geom_i, walls=walls, pair_params=pair_params,
             last_coll=np.full(n, -np.inf), cell=np.zeros(n, i32), head=np.full(ncell, -1, i32),
-            nxt=np.full(n, -1, i32), prv=np.full(n, -1, i32), count=np.zeros(n, i64),
+            nxt=np.full(n, -1, i32), prv=np.full(n, -1, i32), count=np.zeros(n, i32),
             ev_time=_leaves(queue_t, n + 1), ev_kind=np.zeros(n, i32),
             ev_partner=np.full(n, -1, i32),
             pr_time=np.full(n, np.inf), pr_partner=np.full(n, -1, i32),
-            pr_pcount=np.zeros(n, i64), pr_img=np.zeros((n, 2), i32),
+            pr_pcount=np.zeros(n, i32), pr_img=np.zeros((n, 2), i32),
             queue_t=queue_t,
             queue_i=np.zeros(queue_size(n + 1), i32),
             counters=np.zeros(L.N_COUNTERS, i64), diag=np.full(L.N_DIAG, -np.inf),
