@@ -102,6 +102,8 @@ UNITS: dict[str, str] = {
     "EngineConfig.debug": "–",
     "EngineConfig.overlap_tolerance": "R",
     "EngineConfig.log_capacity": "records",
+    "EngineConfig.sort_interval": "collisions per particle",
+    "EngineConfig.sort_min_particles": "particles",
     "RunConfig.collisions": "collisions",
     "RunConfig.time": "sqrt(R/g)",
     "MeasureConfig.strip_width": "R",

@@ -239,6 +239,16 @@ class EngineConfig(_Section):
     debug: bool = Field(False, description="check the no-overlap invariant after each event")
     overlap_tolerance: float = Field(1e-9, gt=0, description="allowed overlap in debug mode (R)")
     log_capacity: int = Field(65536, ge=1, description="collision-log buffer (records)")
+    sort_interval: float = Field(
+        100.0, ge=0, description="collisions per particle between re-orderings of the "
+        "particles in memory by cell, so that neighbours stay side by side and a long run of "
+        "a large system keeps its speed (rows change; State.tag keeps each particle's id); "
+        "0: never"
+    )
+    sort_min_particles: int = Field(
+        10_000, ge=0, description="re-order only systems of at least this many particles "
+        "(smaller ones fit in the caches and gain nothing)"
+    )
 
 
 class RunConfig(_Section):

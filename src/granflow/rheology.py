@@ -927,6 +927,13 @@ class EnergyBalance:
     def fire(self, sim: Simulation) -> None:  # no trigger; kept for the protocol
         pass
 
+    def reorder(self, order: np.ndarray) -> None:
+        """The run re-ordered its particles (new row ``k`` is old row ``order[k]``): the
+        reconstructed flights follow their disks."""
+        if self._le:
+            self._tl, self._y, self._cx, self._cy = (
+                a[order] for a in (self._tl, self._y, self._cx, self._cy))
+
     def state_dict(self) -> dict[str, Any]:
         """The reference energies at attachment, the sums so far and, for Lees-Edwards,
         the reconstructed flights (``tl``, ``y``, ``cx``, ``cy``) and their sums

@@ -140,6 +140,9 @@ class Simulation:
                 f"(allowed: engine.overlap_tolerance = {e.overlap_tolerance:g} R)"
             )
         self._log = np.zeros((0, L.N_LOG))
+        n = self.state.n
+        self._sort_every = (max(1, round(e.sort_interval * n))
+                            if e.sort_interval > 0 and n >= e.sort_min_particles else 0)
         self._attached: list[_Attached] = []
         self.wall_seconds = 0.0
         self._jam_mark = (0, 0)  # (collisions, floored collisions) at the window start
@@ -186,6 +189,20 @@ class Simulation:
             a.next_count = a.trigger.next_count(self.collisions)
 
     # -- running ---------------------------------------------------------------------
+    def _next_sort(self) -> int:
+        """Collision count of the next re-ordering of the particles in memory (a fixed
+        multiple of ``engine.sort_interval x N``, so where a run stops cannot move it)."""
+        k = self._sort_every
+        return (self.collisions // k + 1) * k if k else 2**62
+
+    def _reorder(self) -> None:
+        """Re-order the particles by cell (:func:`granflow.engine.core.reorder`); observers
+        with a ``reorder(order)`` method re-order their per-particle data with it."""
+        order = core.reorder(self.state, self.engine)
+        for a in self._attached:
+            if hasattr(a.observer, "reorder"):
+                a.observer.reorder(order)
+
     @property
     def collisions(self) -> int:
         """Collisions so far, particle/particle + wall."""
@@ -207,11 +224,14 @@ class Simulation:
                 run the compiled event loop until t_stop, c_stop, the collision log is
                     full, or chunk_events events
                 hand the collision log to the observers that consume it; clear it
+                if c is a re-ordering count (engine.sort_interval x N, large systems):
+                    re-order the particles in memory by cell; tell the observers
                 fire every observer whose trigger is due, in the order attached
                 call progress(...) if progress_interval wall seconds have passed
 
         Observers only read the state, so a run's trajectory does not depend on which
-        observers are attached or how often they fire.
+        observers are attached or how often they fire. A re-ordering only relabels rows
+        (``state.tag`` keeps the ids), at fixed collision counts.
         """
         if collisions is None and time is None:
             raise ValueError("run: give collisions=... and/or time=...")
@@ -228,12 +248,15 @@ class Simulation:
         last_report = wall0
         while st.time < t_end and self.collisions < c_end:
             t_stop = min([t_end] + [a.next_time for a in self._attached])
-            c_stop = min([c_end] + [a.next_count for a in self._attached])
+            c_sort = self._next_sort()
+            c_stop = min([c_end, c_sort] + [a.next_count for a in self._attached])
             t_before = st.time
             ev_before = int(eng.counters[L.C_EVENTS])
             code = core.advance(st, eng, self._log, t_stop, c_stop - self.collisions,
                                 chunk_events)
             self._drain_log()
+            if self.collisions >= c_sort:  # before the observers: they see the new order
+                self._reorder()
             if code == 4:
                 raise SimulationError(
                     f"overlap invariant violated at t = {st.time:.17g}: largest overlap "

@@ -9,6 +9,12 @@ reading them never perturbs the run.
 Units: R, m, sqrt(gR), sqrt(R/g); spin in sqrt(g/R), counter-clockwise positive.
 x is wrapped into the primary period ``[0, Lx)``; ``wrap[i]`` counts the periods particle
 ``i`` has been wrapped by, so :attr:`State.unwrapped_positions` is continuous in time.
+
+Rows are in storage order, not in particle order: a large system's particles are now and
+then re-ordered in memory by cell (``engine.sort_interval``), so that neighbours sit side
+by side. ``tag[i]`` is the id of the particle in row ``i`` (its row in the initial
+state); ``a[state.by_tag]`` puts any per-row array ``a`` in id order. Everything a row
+holds moves with it, so per-row quantities stay consistent with each other.
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ class State:
     """Per-particle arrays (``N`` rows; ``dim = 2`` columns for vectors) and the clock.
 
     ``inertia`` is the moment of inertia ``I = k m R^2`` of each disk; ``species`` indexes
-    the pair-closure table (all 0 for a one-species system).
+    the pair-closure table (all 0 for a one-species system); ``tag`` is each row's
+    particle id (default ``0 .. N-1``).
     """
 
     pos: np.ndarray
@@ -40,6 +47,7 @@ class State:
     tref: np.ndarray = field(default=None)  # type: ignore[assignment]
     wrap: np.ndarray = field(default=None)  # type: ignore[assignment]
     clock: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    tag: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         n = len(self.radius)
@@ -53,6 +61,12 @@ class State:
             self.species = np.zeros(n, dtype=np.int64)
         if self.tref is None:
             self.tref = np.full(n, float(self.clock[0]))
+        if self.tag is None:
+            self.tag = np.arange(n, dtype=np.int64)
+        else:
+            self.tag = np.ascontiguousarray(self.tag, dtype=np.int64).reshape(n)
+            if not np.array_equal(np.sort(self.tag), np.arange(n)):
+                raise ValueError(f"State.tag: must be a permutation of 0 .. {n - 1}")
         if self.wrap is None:
             self.wrap = np.zeros((n, self.pos.shape[1]), dtype=np.int64)
         self.gravity = (float(self.gravity[0]), float(self.gravity[1]))
@@ -67,6 +81,17 @@ class State:
     def n(self) -> int:
         """Number of particles."""
         return len(self.radius)
+
+    @property
+    def by_tag(self) -> np.ndarray:
+        """Row of each particle id: ``a[state.by_tag]`` is a per-row array in id order.
+
+        >>> s = State(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros(3), np.ones(3),
+        ...           np.ones(3), np.ones(3), (10.0, 10.0), tag=[2, 0, 1])
+        >>> s.by_tag, s.tag[s.by_tag]
+        (array([1, 2, 0]), array([0, 1, 2]))
+        """
+        return np.argsort(self.tag, kind="stable")
 
     @property
     def dim(self) -> int:
@@ -121,4 +146,5 @@ class State:
     def copy(self) -> State:
         return State(self.pos.copy(), self.vel.copy(), self.spin.copy(), self.radius.copy(),
                      self.mass.copy(), self.inertia.copy(), self.box, self.gravity,
-                     self.species.copy(), self.tref.copy(), self.wrap.copy(), self.clock.copy())
+                     self.species.copy(), self.tref.copy(), self.wrap.copy(), self.clock.copy(),
+                     self.tag.copy())

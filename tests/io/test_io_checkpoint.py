@@ -104,6 +104,27 @@ def test_checkpoint_with_int64_index_arrays_resumes(tmp_path):
         ck.simulation(CFG)
 
 
+def test_checkpoint_without_particle_ids_resumes(tmp_path):
+    """Files written before particles could be re-ordered in memory have no state/tag, and
+    int64 collision counts: rows are the ids, the counts are taken, the run goes on bit
+    for bit."""
+    a = Simulation(CFG)
+    a.run(collisions=3_000)
+    p = save_checkpoint(tmp_path / "c.h5", a)
+    with h5py.File(p, "a") as f:
+        del f["state/tag"]
+        for k in ("count", "pr_pcount"):
+            v = f[f"engine/{k}"][...].astype(np.int64)
+            del f[f"engine/{k}"]
+            f[f"engine/{k}"] = v
+    b = read_checkpoint(p).simulation(CFG)
+    np.testing.assert_array_equal(b.state.tag, np.arange(b.state.n))
+    assert b.engine.count.dtype == np.int32
+    a.run(collisions=4_000)
+    b.run(collisions=4_000)
+    _same_sim(a, b)
+
+
 def test_version_1_checkpoint_with_a_heap_resumes(tmp_path):
     """A version-1 file held the event queue as a heap (engine/heap, engine/where); it is
     read, its tournament tree rebuilt from engine/ev_time, and the run goes on exactly as

@@ -78,7 +78,8 @@ def _leaves(queue_t: np.ndarray, n_keys: int) -> np.ndarray:
 
 
 #: The state's per-particle arrays the loop reads and writes.
-STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap")
+STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
+                "tag")
 
 
 def place(state, eng: EngineArrays) -> None:
@@ -112,6 +113,42 @@ def advance(state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collis
                      eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i,
                      eng.geom_f, eng.geom_i, eng.walls, eng.pair_params, eng.counters, log,
                      eng.diag, float(t_stop), int(max_collisions), int(max_events))
+
+
+#: The engine's per-particle arrays (one row per particle), re-ordered with the state's.
+_ENGINE_ROWS = ("last_coll", "cell", "count", "ev_kind", "ev_partner", "pr_time", "pr_partner",
+                "pr_pcount", "pr_img")
+
+
+def reorder(state, eng: EngineArrays) -> np.ndarray:
+    """Re-order the particles in memory by cell (row-major), stable; returns ``order``:
+    new row ``k`` is old row ``order[k]``.
+
+    A pure relabelling: every array with a row per particle is permuted in place (the
+    huge-page pool is kept), stored partners are renumbered, the cell lists are rebuilt
+    in row order and the queue from the same event times. No time, position or predicted
+    event changes. Why: the event loop reads a disk's neighbours, and once a flow has
+    mixed them across memory every read is a cache miss (10^5-disk box: 6 % slower after
+    1000 collisions per disk than in the initial lattice order).
+    """
+    n = state.n
+    order = np.argsort(eng.cell, kind="stable")
+    new_row = np.empty(n, np.int64)
+    new_row[order] = np.arange(n)
+    for name in STATE_ARRAYS:
+        a = getattr(state, name)
+        a[...] = a[order]
+    for name in _ENGINE_ROWS:
+        a = getattr(eng, name)
+        a[...] = a[order]
+    eng.ev_time[:n] = eng.ev_time[:n][order]
+    p = eng.pr_partner
+    p[p >= 0] = new_row[p[p >= 0]]
+    pair = eng.ev_kind == L.EV_PAIR
+    eng.ev_partner[pair] = new_row[eng.ev_partner[pair]]
+    L.rebuild_cells(eng.cell, eng.head, eng.nxt, eng.prv)
+    queue_build(eng.ev_time, eng.queue_t, eng.queue_i)
+    return order
 
 
 def rebuild_queue(eng: EngineArrays) -> None:

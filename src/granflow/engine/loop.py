@@ -441,6 +441,14 @@ def _cell_insert(i, c, cell, head, nxt, prv):
 
 
 @njit(**KERNEL)
+def rebuild_cells(cell, head, nxt, prv):
+    """Rebuild the cell lists from ``cell``, each list in increasing row order."""
+    head[:] = -1
+    for i in range(cell.shape[0] - 1, -1, -1):
+        _cell_insert(i, cell[i], cell, head, nxt, prv)
+
+
+@njit(**KERNEL)
 def _cell_of(x, y, geom_f, geom_i):
     """Cell of a point whose x is already relative to the grid origin."""
     nx = geom_i[G_NX]

@@ -28,8 +28,10 @@ File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
     absolute (from t = 0, collision 0) -- ``complete`` (the run reached its goal),
     ``interrupted`` (the signal that stopped it, or ""), ``rng_state`` (JSON or "").
 ``/state/<name>``
-    ``pos vel spin radius mass inertia species tref wrap clock`` (float64 / int64, exactly
-    as in memory: lazy positions at each particle's ``tref``); attributes ``box``,
+    ``pos vel spin radius mass inertia species tref wrap clock tag`` (float64 / int64,
+    exactly as in memory: lazy positions at each particle's ``tref``, rows in storage
+    order, ``tag`` the particle ids; files without ``tag`` are read as row = id);
+    attributes ``box``,
     ``gravity``, ``n``.
 ``/engine/<field>``
     every :class:`~granflow.engine.core.EngineArrays` field, exactly.
@@ -101,6 +103,8 @@ REBUILT = ("queue_t", "queue_i")
 CHECKPOINT_NAME = "checkpoint.h5"
 STATE_FIELDS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
                 "clock")  # at least these; any other array field of State is saved too
+#: State arrays an older file may lack, and their meaning then: ``tag`` (row = id).
+OPTIONAL_STATE = ("tag",)
 #: Python-level attributes of a :class:`Simulation` (besides ``wall_seconds``) that carry
 #: run state; saved as JSON in the ``sim_attrs`` attribute when present.
 SIM_ATTRS = ("_jam_mark",)
@@ -314,6 +318,8 @@ class Checkpoint:
         same = self.check_config(cfg, force)
         sim = Simulation(cfg)
         for name in _state_fields(sim.state):
+            if name in OPTIONAL_STATE and name not in self.state:
+                continue  # an older file: its run never re-ordered, rows are the ids
             self._copy_into(f"state.{name}", getattr(sim.state, name), self.state.get(name))
         eng = sim.engine.as_dict()
         if same:

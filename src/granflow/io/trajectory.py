@@ -2,7 +2,9 @@
 
 Two observers, both fired by a :class:`~granflow.Periodic` trigger (simulated time) and both
 resumable (they follow the checkpoint protocol of :mod:`granflow.io.checkpoint`: on resume
-the file is cut back to the frames written before the checkpoint):
+the file is cut back to the frames written before the checkpoint). Particles are written in
+id order (:attr:`~granflow.state.State.tag`), the same in every frame, whatever re-ordering
+the run did in memory (``engine.sort_interval``):
 
 :class:`GSDTrajectory` -- ``trajectory.gsd``, HOOMD schema (``gsd.hoomd``)
     ``configuration.dimensions = 2``; ``configuration.box = [Lx, H, 1, 0, 0, 0]``;
@@ -111,8 +113,9 @@ class Frame:
     def from_simulation(cls, sim: Simulation) -> Frame:
         st = sim.state
         lx, ly, _, walls = _geometry(sim)
-        return cls(st.time, sim.collisions, st.positions, st.velocities, st.spin.copy(),
-                   st.radius.copy(), st.species.copy(), lx, ly, walls)
+        o = st.by_tag  # rows in particle-id order, the same in every frame
+        return cls(st.time, sim.collisions, st.positions[o], st.velocities[o], st.spin[o],
+                   st.radius[o], st.species[o], lx, ly, walls)
 
 
 # --------------------------------------------------------------------------- GSD
@@ -164,14 +167,16 @@ class GSDTrajectory:
         st = sim.state
         lx, ly, _, walls = _geometry(sim)
         assert self.h0 is not None and self.y_shift is not None
-        p = st.positions
-        v = st.velocities
+        o = st.by_tag  # rows in particle-id order, the same in every frame
+        p = st.positions[o]
+        v = st.velocities[o]
         n = st.n
         pos = np.zeros((n, 3))
         pos[:, 0] = p[:, 0] - lx / 2
         pos[:, 1] = p[:, 1] - self.y_shift
         h = self.h0
-        reach = float(np.max(np.abs(pos[:, 1]) + st.radius)) if n else 0.0
+        radius = st.radius[o]
+        reach = float(np.max(np.abs(pos[:, 1]) + radius)) if n else 0.0
         if 2 * reach > h:
             h = 2 * reach
         f = gsd.hoomd.Frame()
@@ -180,17 +185,17 @@ class GSDTrajectory:
         f.configuration.box = [lx, h, 1.0, 0.0, 0.0, 0.0]
         f.particles.N = n
         f.particles.types = _type_names(st.species)
-        f.particles.typeid = st.species.astype(np.uint32)
+        f.particles.typeid = st.species[o].astype(np.uint32)
         f.particles.position = pos
         f.particles.velocity = np.column_stack([v, np.zeros(n)])
-        f.particles.diameter = 2 * st.radius
-        f.particles.mass = st.mass
-        f.particles.moment_inertia = np.column_stack([np.zeros(n), np.zeros(n), st.inertia])
+        f.particles.diameter = 2 * radius
+        f.particles.mass = st.mass[o]
+        f.particles.moment_inertia = np.column_stack([np.zeros(n), np.zeros(n), st.inertia[o]])
         img = np.zeros((n, 3), dtype=np.int32)
-        img[:, :2] = st.wrap
+        img[:, :2] = st.wrap[o]
         f.particles.image = img
         w = np.zeros((n, 3))
-        w[:, 2] = st.spin
+        w[:, 2] = st.spin[o]
         f.log[SPIN_CHUNK] = w
         f.log["granflow/time"] = np.array([st.time])
         f.log["granflow/collisions"] = np.array([sim.collisions], dtype=np.int64)
@@ -292,9 +297,11 @@ class XYZTrajectory:
     def write_frame(self, sim: Simulation) -> None:
         st = sim.state
         lx, ly, h0, walls = _geometry(sim)
-        p = st.positions
-        v = st.velocities
-        h = ly if math.isfinite(ly) else max(h0, float(np.max(p[:, 1] + st.radius)))
+        o = st.by_tag  # rows in particle-id order, the same in every frame
+        p = st.positions[o]
+        v = st.velocities[o]
+        radius, species, spin = st.radius[o], st.species[o], st.spin[o]
+        h = ly if math.isfinite(ly) else max(h0, float(np.max(p[:, 1] + radius)))
         pbc = "T T F" if sim.config.system.kind in ("box", "shear") else "T F F"
         names = _type_names(st.species)
         lines = [str(st.n),
@@ -303,9 +310,9 @@ class XYZTrajectory:
                  f'Collisions={sim.collisions} pbc="{pbc}" '
                  f'Walls="{walls[0]!r} {walls[1]!r}"']
         for i in range(st.n):
-            lines.append(f"{names[st.species[i]]} {p[i, 0]:.12g} {p[i, 1]:.12g} "
-                         f"{v[i, 0]:.12g} {v[i, 1]:.12g} {st.radius[i]:.12g} "
-                         f"{st.spin[i]:.12g}")
+            lines.append(f"{names[species[i]]} {p[i, 0]:.12g} {p[i, 1]:.12g} "
+                         f"{v[i, 0]:.12g} {v[i, 1]:.12g} {radius[i]:.12g} "
+                         f"{spin[i]:.12g}")
         try:
             self._file.write("\n".join(lines) + "\n")
         except OSError as err:

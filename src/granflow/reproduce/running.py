@@ -152,8 +152,9 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
             summary.update({k: v for k, v in sim.summary().items() if k not in summary
                             or k in ("collisions", "time", "events")})
             st = sim.state
-            np.savez_compressed(d / FRAME, pos=st.positions, vel=st.velocities,
-                                spin=st.spin.copy(), radius=st.radius.copy(),
+            o = st.by_tag  # rows in particle-id order
+            np.savez_compressed(d / FRAME, pos=st.positions[o], vel=st.velocities[o],
+                                spin=st.spin[o], radius=st.radius[o],
                                 lx=sim.boundary.lx, time=st.time, collisions=sim.collisions)
         if series is not None and series.rows:
             np.savez_compressed(d / SERIES, **series.arrays())

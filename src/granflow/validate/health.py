@@ -68,7 +68,7 @@ def check_energy_conservation(quick: bool = True, b: float = 1.0) -> CheckResult
 def _fingerprint(sim: Simulation) -> dict[str, np.ndarray]:
     st = sim.state
     return {"pos": st.pos, "vel": st.vel, "spin": st.spin, "tref": st.tref, "wrap": st.wrap,
-            "clock": st.clock, "counters": sim.engine.counters}
+            "tag": st.tag, "clock": st.clock, "counters": sim.engine.counters}
 
 
 def _differences(a: Simulation, b: Simulation) -> list[str]:
