@@ -1,6 +1,6 @@
 """Engine speed: events and collisions per second on the issue's reference cases.
 
-    python benchmarks/engine_speed.py [--quick]
+    python benchmarks/engine_speed.py [--quick] [--scaling] [--long]
 
 Cases: (a) the paper's 10x4 chute at 30 deg; (b) a wide chute, L = 400 R, 1600 disks,
 Type A, 28 deg; (c) fully periodic elastic boxes of 10^4 and 10^5 disks at nu = 0.5.
@@ -114,12 +114,42 @@ def scaling() -> None:
         print(f"{side * side:>8} {nbytes / 2**20:>11.1f} {best:>11.4g} {1e6 / best:>9.3f}")
 
 
+def long_run(per_disk: int = 1000, side: int = 317) -> None:
+    """The 10^5-disk box over a long run, with the particles re-ordered in memory by cell
+    (the default, ``engine.sort_interval``) and without: the two run side by side in
+    alternating chunks of 10 collisions per disk, so that both see the same machine.
+    Without re-ordering the flow mixes the initial lattice order and each event's reads
+    scatter over memory."""
+    base = dict(system={"kind": "box", "solid_fraction": 0.5},
+                initial={"rows": side, "columns": side},
+                collisions={"restitution": 1.0, "tangential_restitution": -1.0})
+    sims = {"re-ordered": Simulation(Config(**base, engine={"v_min": 0.0})),
+            "never re-ordered": Simulation(Config(**base, engine={"v_min": 0.0,
+                                                                  "sort_interval": 0}))}
+    n = side * side
+    rates: dict[str, list[float]] = {k: [] for k in sims}
+    print(f"long run, elastic box N={n}, nu=0.5: collisions/s over the last 100 per disk")
+    print(f"{'collisions per disk':>20} " + " ".join(f"{k:>17}" for k in sims))
+    for step in range(1, per_disk // 10 + 1):
+        for k, sim in (sims.items() if step % 2 else reversed(sims.items())):
+            c0 = sim.collisions
+            t0 = time.perf_counter()
+            sim.run(collisions=10 * n)
+            rates[k].append((sim.collisions - c0) / (time.perf_counter() - t0))
+        if step % 10 == 0:
+            print(f"{10 * step:>20} " + " ".join(
+                f"{sum(r[-10:]) / 10:>17.4g}" for r in rates.values()), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="5x shorter runs")
     ap.add_argument("--no-start", action="store_true", help="skip the cold/warm start timing")
     ap.add_argument("--scaling", action="store_true",
                     help="also: cost per event against N for the elastic box (memory)")
+    ap.add_argument("--long", action="store_true",
+                    help="also: the 10^5 box over 1000 collisions per disk, with and without "
+                    "re-ordering the particles in memory (about 4 minutes)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}; one core per run")
@@ -142,6 +172,8 @@ def main() -> None:
     print(f"memory latency after the cases: {lat}")
     if args.scaling:
         scaling()
+    if args.long:
+        long_run()
     if not args.no_start:
         cold, warm = start_times()
         print(f"start-up (1000 collisions, fresh process): cold cache {cold:.1f} s, "

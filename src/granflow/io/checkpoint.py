@@ -31,8 +31,7 @@ File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
     ``pos vel spin radius mass inertia species tref wrap clock tag`` (float64 / int64,
     exactly as in memory: lazy positions at each particle's ``tref``, rows in storage
     order, ``tag`` the particle ids; files without ``tag`` are read as row = id);
-    attributes ``box``,
-    ``gravity``, ``n``.
+    attributes ``box``, ``gravity``, ``n``.
 ``/engine/<field>``
     every :class:`~granflow.engine.core.EngineArrays` field, exactly.
 ``/observers/<k>`` (k = 000, 001, ... in attach order)
