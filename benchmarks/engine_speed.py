@@ -1,6 +1,6 @@
 """Engine speed: events and collisions per second on the issue's reference cases.
 
-    python benchmarks/engine_speed.py [--quick] [--scaling] [--long]
+    python benchmarks/engine_speed.py [--quick] [--repeat K] [--scaling] [--long]
 
 Cases: (a) the paper's 10x4 chute at 30 deg; (b) a wide chute, L = 400 R, 1600 disks,
 Type A, 28 deg; (c) fully periodic elastic boxes of 10^4 and 10^5 disks at nu = 0.5.
@@ -141,6 +141,39 @@ def long_run(per_disk: int = 1000, side: int = 317) -> None:
                 f"{sum(r[-10:]) / 10:>17.4g}" for r in rates.values()), flush=True)
 
 
+def one_pass(quick: bool) -> list[tuple[str, float, float]]:
+    """Time every case once; print a row each; return (case, collisions/s, us/coll)."""
+    print(f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
+          f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}")
+    base: list[float] = []  # us per collision of (a) transient and (a) steady
+    rows = []
+    for name, cfg, warm, timed in cases(quick):
+        n, dt, d, _ = measure(cfg, warm, timed)
+        coll = d["collisions"]
+        us = 1e6 * dt / coll
+        if len(base) < 2:
+            base.append(us)
+        print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
+              f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
+              f" {d['events'] / coll:>11.2f}   (cost x{us / base[0]:.2f} of a transient,"
+              f" x{us / base[-1]:.2f} of a steady)", flush=True)
+        rows.append((name, coll / dt, us))
+    return rows
+
+
+def summarize(passes: list[list[tuple[str, float, float]]]) -> None:
+    """Median and range over the passes: on a shared machine one pass is not a figure."""
+    import numpy as np
+
+    print(f"over {len(passes)} passes: collisions/s, median (min - max)")
+    for k, (name, _, _) in enumerate(passes[0]):
+        r = np.array([p[k][1] for p in passes])
+        print(f"{name:<40} {np.median(r):>11.4g} ({r.min():.4g} - {r.max():.4g})")
+    ratio = np.array([p[-1][2] / p[1][2] for p in passes])
+    print(f"cost per collision, (c) largest box / (a) steady: median {np.median(ratio):.2f} "
+          f"({ratio.min():.2f} - {ratio.max():.2f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="5x shorter runs")
@@ -150,24 +183,20 @@ def main() -> None:
     ap.add_argument("--long", action="store_true",
                     help="also: the 10^5 box over 1000 collisions per disk, with and without "
                     "re-ordering the particles in memory (about 4 minutes)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="time every case this many times, then print medians and ranges")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}; one core per run")
     lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
     print(f"memory latency (dependent loads): {lat}")
-    print(f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
-          f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}")
-    base: list[float] = []  # us per collision of (a) transient and (a) steady
-    for name, cfg, warm, timed in cases(args.quick):
-        n, dt, d, _ = measure(cfg, warm, timed)
-        coll = d["collisions"]
-        us = 1e6 * dt / coll
-        if len(base) < 2:
-            base.append(us)
-        print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
-              f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
-              f" {d['events'] / coll:>11.2f}   (cost x{us / base[0]:.2f} of a transient,"
-              f" x{us / base[-1]:.2f} of a steady)")
+    passes: list[list[tuple[str, float, float]]] = []
+    for k in range(args.repeat):
+        if args.repeat > 1:
+            print(f"pass {k + 1} of {args.repeat}")
+        passes.append(one_pass(args.quick))
+    if args.repeat > 1:
+        summarize(passes)
     lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
     print(f"memory latency after the cases: {lat}")
     if args.scaling:

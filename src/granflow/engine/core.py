@@ -77,7 +77,7 @@ def _leaves(queue_t: np.ndarray, n_keys: int) -> np.ndarray:
     return queue_t[m:m + n_keys]
 
 
-#: The state's per-particle arrays the loop reads and writes.
+#: The state's per-particle arrays (pooled with the engine's, re-ordered together).
 STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
                 "tag")
 
@@ -128,8 +128,8 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     huge-page pool is kept), stored partners are renumbered, the cell lists are rebuilt
     in row order and the queue from the same event times. No time, position or predicted
     event changes. Why: the event loop reads a disk's neighbours, and once a flow has
-    mixed them across memory every read is a cache miss (10^5-disk box: 6 % slower after
-    1000 collisions per disk than in the initial lattice order).
+    mixed them across memory their reads scatter (the 10^5-disk box is ~9 % slower after
+    1000 collisions per disk than at its lattice start; re-ordering gives back ~6 %).
     """
     n = state.n
     order = np.argsort(eng.cell, kind="stable")
