@@ -72,7 +72,7 @@ def test_sorted_elastic_box_conserves_energy_and_momentum():
     e0 = sum(sim.state.kinetic_energy())
     p0 = sim.state.momentum()
     sim.run(collisions=300_000)  # 166 re-orderings
-    assert sim.collisions // sim._sort_every == 166
+    assert sim.collisions // sim._sort_every == 166 == sim.summary()["reorders"]
     assert not np.array_equal(sim.state.tag, np.arange(sim.state.n))
     assert abs(sum(sim.state.kinetic_energy()) / e0 - 1) < 1e-10
     assert np.all(np.abs(sim.state.momentum() - p0) < 1e-10)

@@ -362,6 +362,8 @@ class Simulation:
             "events_per_second": c["events"] / ws if ws > 0 else None,
             "seed": self.config.seed,
             "n_particles": self.state.n,
+            # re-orderings of the particles in memory (engine.sort_interval), from the start
+            "reorders": c["collisions"] // self._sort_every if self._sort_every else 0,
         }
 
     def _check_state(self) -> None:
