@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from granflow import Config, Simulation
+from granflow.engine import loop as L
 from granflow.io.trajectory import (
     SPIN_CHUNK,
     GSDTrajectory,
@@ -57,7 +58,10 @@ def test_gsd_fields(written):
     assert f.log[SPIN_CHUNK].dtype == np.float64
     assert f.log["granflow/time"][0] == sim.state.time == 1.0
     assert f.log["granflow/collisions"][0] == f.configuration.step == sim.collisions
-    np.testing.assert_array_equal(f.particles.image[:, :2], sim.state.wrap)
+    # as documented: x + image_x Lx is the unwrapped x (y: the box's y periods)
+    np.testing.assert_allclose(pos[:, 0] - ox + f.particles.image[:, 0] * lx,
+                               sim.state.unwrapped_positions[:, 0], atol=1e-4)
+    np.testing.assert_array_equal(f.particles.image[:, 1], sim.state.wrap[:, 1])
     # the floor of the chute is the box bottom
     assert oy == pytest.approx(-box[1] / 2)
 
@@ -124,3 +128,20 @@ def test_bad_trajectory(tmp_path):
     q.write_text("3\ncomment\nA 1 2\n")
     with pytest.raises(TrajectoryError, match="bad.xyz"):
         list(read_frames(q))
+
+
+def test_gsd_image_unwraps_after_the_cell_grid_has_moved(tmp_path):
+    """In a chute the cell grid follows the mean flow, and the engine's stored x is
+    relative to it; the frame's image must still give the unwrapped x."""
+    sim = Simulation(CFG)
+    g = sim.attach(GSDTrajectory(tmp_path / "t.gsd", 10.0))
+    sim.run(time=30.0)
+    g.close()
+    assert abs(sim.engine.geom_f[L.G_GRID_X0]) > 5 * CFG.system.length  # it has moved
+    with gsd.hoomd.open(str(tmp_path / "t.gsd")) as t:
+        f = t[-1]
+    lx = CFG.system.length
+    assert f.log["granflow/time"][0] == sim.state.time
+    x = f.particles.position[:, 0] - f.log["granflow/origin"][0]
+    np.testing.assert_allclose(x + f.particles.image[:, 0] * lx,
+                               sim.state.unwrapped_positions[:, 0], atol=1e-3)

@@ -192,7 +192,10 @@ class GSDTrajectory:
         f.particles.mass = st.mass[o]
         f.particles.moment_inertia = np.column_stack([np.zeros(n), np.zeros(n), st.inertia[o]])
         img = np.zeros((n, 3), dtype=np.int32)
-        img[:, :2] = st.wrap[o]
+        img[:, 1] = st.wrap[o, 1]
+        # the periods between the frame's x (in [0, Lx)) and the unwrapped x: the stored x
+        # is relative to the moving cell grid of a chute, so wrap alone can be one off
+        img[:, 0] = np.rint((st.unwrapped_positions[o, 0] - p[:, 0]) / lx)
         f.particles.image = img
         w = np.zeros((n, 3))
         w[:, 2] = st.spin[o]
