@@ -13,6 +13,7 @@ from granflow import Config, Simulation
 from granflow import runner as R
 from granflow.cli import app
 from granflow.measure import DATASET_FIELDS, attach_standard
+from granflow.simulation import SimulationError
 
 REQUIRED = ["nu", "u", "v", "omega", "T", "Tuu", "Tvv", "Tuv", "Trot", "n", "P", "chi",
             "nu3d", "m3d", "dissipation"] + [
@@ -92,3 +93,18 @@ def test_state_dict_round_trip_restores_every_result():
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     sa, sb = meas.stress.scalars(), meas2.stress.scalars()
     assert sa == sb
+
+
+def test_minimum_averaging_time_is_bounded_in_collisions():
+    """However few collisions were asked for, the averaging covers four sample intervals,
+    but not at any cost (in a jammed flow time barely moves): here the four intervals
+    would take ~10^6 collisions; the run stops after 11 x the 2000 asked for, with an
+    error that says why."""
+    cfg = Config(run={"collisions": 2_000}, output={"checkpoint": False},
+                 measure={"until_steady": False, "sample_interval": 1000.0})
+    sim = Simulation(cfg)
+    meas = attach_standard(sim, cfg)
+    with pytest.raises(SimulationError, match="jammed, or the sample interval is too long"):
+        meas.run()
+    assert sim.collisions == 11 * 2_000
+    assert sim.state.time < 4 * 1000.0
