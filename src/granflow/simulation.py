@@ -74,7 +74,9 @@ Trigger = Periodic | EveryCollisions
 class Observer(Protocol):
     """Anything attached to a run. ``fire(sim)`` is called when its trigger is due (the
     state is synchronized to that moment); ``consume(sim, records)`` receives the collision
-    log (rows as in :mod:`granflow.engine.loop`, ``L_*`` columns) if ``wants_log``."""
+    log (rows as in :mod:`granflow.engine.loop`, ``L_*`` columns) if ``wants_log``.
+    Optional: ``reorder(order)`` is called when the run re-orders its particles in memory
+    (new row ``k`` is old row ``order[k]``), for an observer that keeps per-row data."""
 
     wants_log: bool
 

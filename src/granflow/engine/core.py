@@ -142,8 +142,8 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
         a = getattr(eng, name)
         a[...] = a[order]
     eng.ev_time[:n] = eng.ev_time[:n][order]
-    p = eng.pr_partner
-    p[p >= 0] = new_row[p[p >= 0]]
+    best = eng.pr_partner >= 0
+    eng.pr_partner[best] = new_row[eng.pr_partner[best]]
     pair = eng.ev_kind == L.EV_PAIR
     eng.ev_partner[pair] = new_row[eng.ev_partner[pair]]
     L.rebuild_cells(eng.cell, eng.head, eng.nxt, eng.prv)
