@@ -299,11 +299,10 @@ class XYZTrajectory:
 
     def write_frame(self, sim: Simulation) -> None:
         st = sim.state
-        lx, ly, h0, walls = _geometry(sim)
-        o = st.by_tag  # rows in particle-id order, the same in every frame
-        p = st.positions[o]
-        v = st.velocities[o]
-        radius, species, spin = st.radius[o], st.species[o], st.spin[o]
+        _, _, h0, _ = _geometry(sim)
+        fr = Frame.from_simulation(sim)  # rows in particle-id order
+        lx, ly, walls = fr.lx, fr.ly, fr.walls
+        p, v, radius, species, spin = fr.pos, fr.vel, fr.radius, fr.species, fr.spin
         h = ly if math.isfinite(ly) else max(h0, float(np.max(p[:, 1] + radius)))
         pbc = "T T F" if sim.config.system.kind in ("box", "shear") else "T F F"
         names = _type_names(st.species)

@@ -403,14 +403,14 @@ class ChuteMeasurement:
             if sim.state.time < t_min:
                 # but not at any cost: in a jammed flow time barely moves and t_min would
                 # take forever; at most 10 x the averaging collisions more
-                c_cap = (None if avg_c is None
-                         else self._plan.get("avg_c0", self._plan["c0"]) + 11 * avg_c)
+                avg_c0 = self._plan.get("avg_c0", self._plan["c0"])
+                c_cap = None if avg_c is None else avg_c0 + 11 * avg_c
                 run_to(sim, c_cap, t_min, progress=wrap)
-                if sim.state.time < t_min:
+                if c_cap is not None and sim.state.time < t_min:
                     raise SimulationError(
                         f"measure: averaging covers at least 4 sample intervals "
                         f"(measure.sample_interval = {self.interval:.4g} sqrt(R/g)), but "
-                        f"{sim.collisions - self._plan.get('avg_c0', self._plan['c0']):,d} "
+                        f"{sim.collisions - avg_c0:,d} "
                         f"collisions (11 x the {avg_c:,d} asked for) advanced the time "
                         f"only {sim.state.time - t0:.4g} of {t_min - t0:.4g}: the flow is "
                         "jammed, or the sample interval is too long for the averaging "
