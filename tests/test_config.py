@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from granflow import Config, ConfigError
@@ -106,9 +107,33 @@ def test_bad_lattice_names_the_lattice(data, words):
         assert w in msg, (w, msg)
 
 
-def test_lattice_that_just_fits_is_accepted():
-    cfg = Config(initial={"columns": 5})  # spacing exactly a diameter
-    assert cfg.lattice_spacing() == (2.0, 2.0)
+def test_lattice_with_room_to_spare_is_accepted():
+    cfg = Config(initial={"columns": 4})  # the paper's 2.5 R
+    assert cfg.lattice_spacing() == (2.5, 2.5)
+
+
+@pytest.mark.parametrize("columns, length", [(5, 10.0), (20, 40.0)])
+def test_rows_that_close_into_rings_of_touching_disks_are_refused(columns, length):
+    msg = error_of({"system": {"length": length}, "initial": {"columns": columns}})
+    for w in ("initial", f"{columns} columns", "2 R", f"system.length = {length:g} R",
+              "ring of touching disks"):
+        assert w in msg, (w, msg)
+
+
+def test_a_ring_of_touching_disks_cannot_advance_in_time():
+    """Why the lattice above is refused: five touching disks round a period of 10 R (each
+    disk given a random velocity) collide at t = 0 without end. Built by hand, the state
+    passes the overlap check, and the run stops with the engine's stall error."""
+    from granflow import Simulation, SimulationError
+    from granflow.state import State
+
+    rng = np.random.default_rng(3)
+    pos = np.column_stack([np.arange(5) * 2.0 + 1.0, np.full(5, 4.0)])
+    st = State(pos, rng.uniform(-1, 1, (5, 2)), np.zeros(5), np.ones(5), np.ones(5),
+               np.full(5, 0.5), (10.0, math.inf))
+    sim = Simulation(Config(), state=st)
+    with pytest.raises(SimulationError, match="stopped advancing at t = 0"):
+        sim.run(collisions=10**6)
 
 
 # --------------------------------------------------------------------------- keys, types

@@ -34,8 +34,20 @@ def _events_by_id(sim: Simulation) -> dict[str, np.ndarray]:
             "count": eng.count[o], "cell": eng.cell[o]}
 
 
+def _interleave(cx: int, cy: int) -> int:
+    bx, by = f"{cx:020b}", f"{cy:020b}"
+    return int("".join(y + x for x, y in zip(bx, by, strict=True)), 2)
+
+
+def test_interleave_is_z_order():
+    # the 4 x 4 block: Z within each 2 x 2 quadrant, quadrants in Z too
+    keys = [[_interleave(cx, cy) for cx in range(4)] for cy in range(4)]
+    assert keys == [[0, 1, 4, 5], [2, 3, 6, 7], [8, 9, 12, 13], [10, 11, 14, 15]]
+    assert core.z_order(np.array([3, 2]), np.array([1, 3])).tolist() == [7, 14]
+
+
 @pytest.mark.parametrize("make", [lambda: chute_config(system={"length": 40.0},
-                                                       initial={"columns": 20}),
+                                                       initial={"columns": 16}),
                                   lambda: box_config(n_side=20, nu=0.5, e=0.9, b=0.3)],
                          ids=["chute", "box"])
 def test_reorder_is_a_pure_relabelling(make):
@@ -48,7 +60,12 @@ def test_reorder_is_a_pure_relabelling(make):
     overlap = sim.max_overlap()
     order = core.reorder(st, sim.engine)
     assert sorted(order) == list(range(st.n))
-    assert np.all(np.diff(sim.engine.cell) >= 0)  # rows now follow the cells
+    # rows now follow the cells in Z-order (the bits of the cell's column and row
+    # interleaved, here spelt out digit by digit)
+    nx = int(sim.engine.geom_i[L.G_NX])
+    key = [_interleave(int(c) % nx, int(c) // nx) for c in sim.engine.cell]
+    assert key == sorted(key)
+    assert len(set(np.diff(sim.engine.cell))) > 2  # not row-major
     for k, v in before_state.items():
         np.testing.assert_array_equal(getattr(st, k)[st.by_tag], v, err_msg=k)
     for k, v in _events_by_id(sim).items():
@@ -71,8 +88,8 @@ def test_sorted_elastic_box_conserves_energy_and_momentum():
     sim = Simulation(box_config(n_side=30, nu=0.5, engine={"v_min": 0.0, **SORT_OFTEN}))
     e0 = sum(sim.state.kinetic_energy())
     p0 = sim.state.momentum()
-    sim.run(collisions=300_000)  # 166 re-orderings
-    assert sim.collisions // sim._sort_every == 166 == sim.summary()["reorders"]
+    sim.run(collisions=300_000)  # 167 re-orderings: one at the start, then 166
+    assert sim.collisions // sim._sort_every + 1 == 167 == sim.summary()["reorders"]
     assert not np.array_equal(sim.state.tag, np.arange(sim.state.n))
     assert abs(sum(sim.state.kinetic_energy()) / e0 - 1) < 1e-10
     assert np.all(np.abs(sim.state.momentum() - p0) < 1e-10)

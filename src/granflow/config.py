@@ -241,9 +241,9 @@ class EngineConfig(_Section):
     log_capacity: int = Field(65536, ge=1, description="collision-log buffer (records)")
     sort_interval: float = Field(
         100.0, ge=0, description="collisions per particle between re-orderings of the "
-        "particles in memory by cell, so that neighbours stay side by side and a long run of "
-        "a large system keeps its speed (rows change; State.tag keeps each particle's id); "
-        "0: never"
+        "particles in memory by cell (Z-order; the first is at the start), so that "
+        "neighbours stay side by side and a long run of a large system keeps its speed "
+        "(rows change; State.tag keeps each particle's id); 0: never"
     )
     sort_min_particles: int = Field(
         10_000, ge=0, description="re-order only systems of at least this many particles "
@@ -433,6 +433,14 @@ class Config(_Section):
                 f"initial: a {ini.rows}x{ini.columns} lattice in this box has spacing "
                 f"{min(ax, ay):.4g} R, less than a diameter ({d} R): the disks overlap; "
                 "use fewer rows/columns or a larger box"
+            )
+        if ax <= d * (1 + 1e-12) and ini.columns * ax >= lx * (1 - 1e-12):
+            raise ValueError(
+                f"initial: {ini.columns} columns at spacing {ax:.4g} R (one diameter) close "
+                f"each row into a ring of touching disks across the period "
+                f"(system.length = {lx:.4g} R): any relative motion then makes infinitely "
+                "many collisions at t = 0, which no event-driven code can resolve; use "
+                "fewer columns or a longer period"
             )
         if ini.columns * ax > lx * (1 + 1e-12):
             raise ValueError(

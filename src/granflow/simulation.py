@@ -226,7 +226,8 @@ class Simulation:
                 run the compiled event loop until t_stop, c_stop, the collision log is
                     full, or chunk_events events
                 hand the collision log to the observers that consume it; clear it
-                if c is a re-ordering count (engine.sort_interval x N, large systems):
+                if c is a re-ordering count (0, k, 2k, ...: k = engine.sort_interval x N,
+                        large systems; the one at 0 before the first event):
                     re-order the particles in memory by cell; tell the observers
                 fire every observer whose trigger is due, in the order attached
                 call progress(...) if progress_interval wall seconds have passed
@@ -248,6 +249,9 @@ class Simulation:
         c_end = c0 + collisions if collisions is not None else 2**62
         wall0 = _time.perf_counter()
         last_report = wall0
+        if (self._sort_every and eng.counters[L.C_EVENTS] == 0
+                and eng.counters[L.C_STALE] == 0):
+            self._reorder()  # the re-ordering at count 0, before anything has happened
         while st.time < t_end and self.collisions < c_end:
             t_stop = min([t_end] + [a.next_time for a in self._attached])
             c_sort = self._next_sort()
@@ -364,8 +368,9 @@ class Simulation:
             "events_per_second": c["events"] / ws if ws > 0 else None,
             "seed": self.config.seed,
             "n_particles": self.state.n,
-            # re-orderings of the particles in memory (engine.sort_interval), from the start
-            "reorders": c["collisions"] // self._sort_every if self._sort_every else 0,
+            # re-orderings of the particles in memory (engine.sort_interval): one at the
+            # start, then one every sort_interval x N collisions
+            "reorders": c["collisions"] // self._sort_every + 1 if self._sort_every else 0,
         }
 
     def _check_state(self) -> None:

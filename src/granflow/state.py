@@ -10,9 +10,9 @@ Units: R, m, sqrt(gR), sqrt(R/g); spin in sqrt(g/R), counter-clockwise positive.
 x is wrapped into the primary period ``[0, Lx)``; ``wrap[i]`` counts the periods particle
 ``i`` has been wrapped by, so :attr:`State.unwrapped_positions` is continuous in time.
 
-Rows are in storage order, not in particle order: a large system's particles are now and
-then re-ordered in memory by cell (``engine.sort_interval``), so that neighbours sit side
-by side. ``tag[i]`` is the id of the particle in row ``i`` (its row in the initial
+Rows are in storage order, not in particle order: a large system's particles are
+re-ordered in memory by cell when its run starts and now and then afterwards
+(``engine.sort_interval``), so that neighbours sit side by side. ``tag[i]`` is the id of the particle in row ``i`` (its row in the initial
 state); ``a[state.by_tag]`` puts any per-row array ``a`` in id order. Everything a row
 holds moves with it, so per-row quantities stay consistent with each other.
 """

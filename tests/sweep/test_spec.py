@@ -62,8 +62,8 @@ def test_base_from_file_and_hash(tmp_path):
     ({"system.angle": {"start": 20, "stop": 30}}, ["exactly one of num and step"]),
     ({"system.angle": {"start": 20, "stop": 30, "num": 0}}, ["num = 0"]),
     ({"initial.columns": [4, 20]}, ["axis initial.columns = 20", "overlap"]),
-    ({"system.length": [8, 10], "initial.columns": [4, 5]},  # each value fine, one pair not
-     ["point (system.length=8.0, initial.columns=5)", "overlap"]),
+    ({"system.length": [9, 10], "particles.radius": [1.0, 1.2]},  # each value fine, one pair not
+     ["point (system.length=9.0, particles.radius=1.2)", "overlap"]),
 ])
 def test_bad_axes_are_reported_before_any_work(axes, words):
     with pytest.raises(SweepError) as e:

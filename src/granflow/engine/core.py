@@ -120,9 +120,30 @@ _ENGINE_ROWS = ("last_coll", "cell", "count", "ev_kind", "ev_partner", "pr_time"
                 "pr_pcount", "pr_img")
 
 
+def z_order(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+    """Morton (Z-order) keys of cells ``(cx, cy)`` (non-negative integers below 2^31):
+    the bits of ``cx`` and ``cy`` interleaved, so that cells close in the plane have
+    close keys (every aligned 2^k x 2^k block of cells is one run of keys).
+
+    >>> z_order(np.array([0, 1, 0, 1, 2]), np.array([0, 0, 1, 1, 0])).tolist()
+    [0, 1, 2, 3, 4]
+    """
+    return _spread_bits(cx) | (_spread_bits(cy) << np.uint64(1))
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """``v``'s bits moved to the even bit positions (bit k to bit 2k), as uint64."""
+    x = np.asarray(v).astype(np.uint64)
+    for shift, mask in ((16, 0x0000FFFF0000FFFF), (8, 0x00FF00FF00FF00FF),
+                        (4, 0x0F0F0F0F0F0F0F0F), (2, 0x3333333333333333),
+                        (1, 0x5555555555555555)):
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
 def reorder(state, eng: EngineArrays) -> np.ndarray:
-    """Re-order the particles in memory by cell (row-major), stable; returns ``order``:
-    new row ``k`` is old row ``order[k]``.
+    """Re-order the particles in memory by cell, in Z-order (:func:`z_order`), stable;
+    returns ``order``: new row ``k`` is old row ``order[k]``.
 
     A pure relabelling: every array with a row per particle is permuted in place (the
     huge-page pool is kept), stored partners are renumbered, the cell lists are rebuilt
@@ -130,9 +151,13 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     event changes. Why: the event loop reads a disk's neighbours, and once a flow has
     mixed them across memory their reads scatter (the 10^5-disk box is ~9 % slower after
     1000 collisions per disk than at its lattice start; re-ordering gives back ~6 %).
+    Z-order rather than row by row: a disk's 3 x 3 neighbourhood of cells then lies in
+    one to four runs of rows instead of three, and so do the queue's subtrees (the lattice
+    start of the 10^5 box, re-ordered: +4 % over row-major order, paired runs).
     """
     n = state.n
-    order = np.argsort(eng.cell, kind="stable")
+    nx = int(eng.geom_i[L.G_NX])
+    order = np.argsort(z_order(eng.cell % nx, eng.cell // nx), kind="stable")
     new_row = np.empty(n, np.int64)
     new_row[order] = np.arange(n)
     for name in STATE_ARRAYS:
