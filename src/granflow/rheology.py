@@ -78,6 +78,8 @@ from .simulation import Periodic, Simulation
 from .state import State
 from .statistics import Blocks, NotComputedError, jackknife
 
+_COMPILED_DEPS = "aa0cb4fac7906824"  # numba cache key: tests/cache_keys.py
+
 __all__ = [
     "ChiPoints",
     "EnergyBalance",

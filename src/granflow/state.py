@@ -12,9 +12,10 @@ x is wrapped into the primary period ``[0, Lx)``; ``wrap[i]`` counts the periods
 
 Rows are in storage order, not in particle order: a large system's particles are
 re-ordered in memory by cell when its run starts and now and then afterwards
-(``engine.sort_interval``), so that neighbours sit side by side. ``tag[i]`` is the id of the particle in row ``i`` (its row in the initial
-state); ``a[state.by_tag]`` puts any per-row array ``a`` in id order. Everything a row
-holds moves with it, so per-row quantities stay consistent with each other.
+(``engine.sort_interval``), so that neighbours sit side by side. ``tag[i]`` is the id of
+the particle in row ``i`` (its row in the initial state); ``a[state.by_tag]`` puts any
+per-row array ``a`` in id order. Everything a row holds moves with it, so per-row
+quantities stay consistent with each other.
 """
 
 from __future__ import annotations

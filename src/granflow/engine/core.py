@@ -17,9 +17,10 @@ class EngineArrays:
     """Every array the loop reads or writes besides the :class:`~granflow.state.State`.
     Saving these with the state is enough to resume a run bit for bit.
 
-    ``ev_time`` has ``N + 1`` slots, and the queue (``queue_t``, ``queue_i``: a tournament
-    tree, :mod:`granflow.engine.queue`) as many leaves: slot ``N`` is the Lees-Edwards
-    offset event (``inf`` in other geometries).
+    ``ev_time`` has ``N + 1`` slots, the keys of the queue (``queue_t``, ``queue_i``: a
+    tournament tree over groups of keys, :mod:`granflow.engine.queue`, a function of
+    ``ev_time``): slot ``N`` is the Lees-Edwards offset event (``inf`` in other
+    geometries).
 
     Index arrays (cells, links, partners, image offsets, the queue's winners) are int32: past ~10^4
     disks each event waits on memory, and the narrower arrays make the 10^5-disk box 14 %
@@ -52,29 +53,21 @@ class EngineArrays:
         ncell = int(geom_i[L.G_NX] * geom_i[L.G_NY])
         i64 = np.int64
         i32 = np.int32
-        queue_t = np.full(queue_size(n + 1), np.inf)
         return cls(
             geom_f=geom_f, geom_i=geom_i, walls=walls, pair_params=pair_params,
             last_coll=np.full(n, -np.inf), cell=np.zeros(n, i32), head=np.full(ncell, -1, i32),
             nxt=np.full(n, -1, i32), prv=np.full(n, -1, i32), count=np.zeros(n, i32),
-            ev_time=_leaves(queue_t, n + 1), ev_kind=np.zeros(n, i32),
+            ev_time=np.full(n + 1, np.inf), ev_kind=np.zeros(n, i32),
             ev_partner=np.full(n, -1, i32),
             pr_time=np.full(n, np.inf), pr_partner=np.full(n, -1, i32),
             pr_pcount=np.zeros(n, i32), pr_img=np.zeros((n, 2), i32),
-            queue_t=queue_t,
+            queue_t=np.full(queue_size(n + 1), np.inf),
             queue_i=np.zeros(queue_size(n + 1), i32),
             counters=np.zeros(L.N_COUNTERS, i64), diag=np.full(L.N_DIAG, -np.inf),
         )
 
     def as_dict(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-
-def _leaves(queue_t: np.ndarray, n_keys: int) -> np.ndarray:
-    """The tree's leaves, a view: the event times live in the tree itself, so writing a
-    particle's time and updating its leaf touch one cache line, not two."""
-    m = queue_t.shape[0] // 2
-    return queue_t[m:m + n_keys]
 
 
 #: The state's per-particle arrays (pooled with the engine's, re-ordered together).
@@ -87,11 +80,10 @@ def place(state, eng: EngineArrays) -> None:
     huge-page memory (:func:`granflow.engine.memory.pooled`; large systems only). Values,
     shapes and dtypes are unchanged; ``state``'s and ``eng``'s attributes are rebound."""
     arrays = {f"state.{k}": getattr(state, k) for k in STATE_ARRAYS}
-    arrays.update({f"engine.{k}": v for k, v in eng.as_dict().items() if k != "ev_time"})
+    arrays.update({f"engine.{k}": v for k, v in eng.as_dict().items()})
     for key, v in pooled(arrays).items():
         owner, name = key.split(".")
         setattr(state if owner == "state" else eng, name, v)
-    eng.ev_time = _leaves(eng.queue_t, eng.ev_time.shape[0])
 
 
 def initialize(state, eng: EngineArrays) -> None:

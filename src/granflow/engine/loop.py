@@ -52,6 +52,8 @@ from ..collisions import CLOSURE_TYPE_B, energy_loss, pair_impulse_sep, type_b_i
 from .prediction import exit_lower, exit_upper, pair_time
 from .queue import KERNEL, queue_build, queue_update
 
+_COMPILED_DEPS = "7c857c5ab275e587"  # numba cache key: tests/cache_keys.py
+
 INF = math.inf
 
 # event kinds

@@ -1,23 +1,28 @@
-"""The event queue: a tournament tree (a complete binary tree of winners) over one leaf per
-particle.
+"""The event queue: a tournament tree (a complete binary tree of winners) over groups of
+:data:`GROUP` consecutive particles.
 
-Each particle owns exactly one leaf, holding the time of its next predicted event; every
-inner node holds the earlier of its two children, as a (time, particle) pair stored in the
-node itself. A re-prediction rewrites the particle's leaf and the winners on the path up
-to the root, stopping where nothing changes: ``O(log N)``, nothing is ever pushed twice,
-and stale events are detected on pop by the collision counters (see
+Each particle has one key, the time of its next predicted event (``key[i]``, the loop's
+``ev_time``). A leaf holds the earliest key of its group; every inner node holds the
+earlier of its two children, as a (time, particle) pair stored in the node itself. A
+re-prediction rewrites the particle's key, its group's leaf and the winners on the path up
+to the root, stopping where nothing changes: ``O(GROUP + log N)``, nothing is ever pushed
+twice, and stale events are detected on pop by the collision counters (see
 :mod:`granflow.engine.loop`). The root (node 1) is the next event.
 
 Why not a binary heap: at 10^5 particles an event waits on memory, and a heap's sift
 reads the keys of its children through their particle indices (``key[heap[c]]``, a random
 access per child per level) and writes a particle-indexed position map at every level.
 Here each level reads two adjacent nodes, and the levels near the root, which every update
-visits, stay in the cache. The tree is a function of its leaves alone (ties go to the
-lower particle index), so where a run was stopped and resumed cannot change the order of
-simultaneous events.
+visits, stay in the cache. Why groups: a group's keys share one cache line, which the
+re-prediction has just written, and the tree is eight times smaller (at 10^5 particles
+about 400 KB instead of 3 MB, so it stays in the core's own cache): +3 % on the 10^5 box,
+paired runs; groups of 4 and 16 were no better. The tree is a function of the keys alone
+(ties go to the lower particle index, within a group and between groups), so where a run
+was stopped and resumed cannot change the order of simultaneous events.
 
-Layout: ``qt`` (float64) and ``qi`` (int32) of length ``2 M``, ``M`` the smallest power of
-two ``>= number of keys``; leaf ``k`` is node ``M + k``; unused leaves hold ``inf``.
+Layout: ``qt`` (float64) and ``qi`` (int32, the winning particle) of length ``2 M``, ``M``
+the smallest power of two ``>= ceil(number of keys / GROUP)``; group ``g``'s leaf is node
+``M + g``; leaves past the last group hold ``inf``.
 """
 
 from __future__ import annotations
@@ -36,22 +41,47 @@ KERNEL = {"cache": True, "_nrt": False}
 INF = math.inf
 
 
+#: Keys per leaf: each leaf holds the earliest of a group of this many consecutive keys.
+GROUP = 8
+
+
 def queue_size(n_keys: int) -> int:
-    """Length of ``qt`` and ``qi`` for ``n_keys`` leaves: ``2 M``, ``M = 2^ceil(log2 n)``."""
+    """Length of ``qt`` and ``qi`` for ``n_keys`` keys: ``2 M``, ``M`` the smallest power of
+    two ``>= ceil(n_keys / GROUP)`` (the number of leaves)."""
+    groups = -(-n_keys // GROUP)
     m = 1
-    while m < n_keys:
+    while m < groups:
         m *= 2
     return 2 * m
 
 
+@njit(cache=True, inline="always")
+def _group_min(key, g):
+    """``(time, index)`` of the earliest key of group ``g`` (the lowest index on ties)."""
+    b = g * GROUP
+    e = min(b + GROUP, key.shape[0])
+    t = key[b]
+    j = b
+    for k in range(b + 1, e):
+        if key[k] < t:
+            t = key[k]
+            j = k
+    return t, j
+
+
 @njit(**KERNEL)
 def queue_build(key, qt, qi):
-    """Fill the tree from ``key`` (one key per leaf; leaves past ``len(key)`` are ``inf``)."""
+    """Fill the tree from ``key`` (leaves past the last group hold ``inf``)."""
     m = qt.shape[0] // 2
-    n = key.shape[0]
-    for k in range(m):
-        qi[m + k] = k
-        qt[m + k] = key[k] if k < n else INF
+    groups = (key.shape[0] + GROUP - 1) // GROUP
+    for g in range(m):
+        if g < groups:
+            t, j = _group_min(key, g)
+        else:
+            t = INF
+            j = g * GROUP
+        qt[m + g] = t
+        qi[m + g] = j
     for k in range(m - 1, 0, -1):
         lft = 2 * k
         rgt = lft + 1
@@ -65,10 +95,15 @@ def queue_build(key, qt, qi):
 
 @njit(cache=True, inline="always")
 def queue_update(key, qt, qi, i):
-    """Restore the tree after ``key[i]`` changed."""
+    """Restore the tree after ``key[i]`` changed: the earliest of ``i``'s group, then the
+    winners on the path up to the root, stopping where nothing changes."""
     m = qt.shape[0] // 2
-    k = m + i
-    qt[k] = key[i]
+    t, j = _group_min(key, i // GROUP)
+    k = m + i // GROUP
+    if t == qt[k] and j == qi[k]:
+        return  # the group's earliest is unchanged, and so is everything above it
+    qt[k] = t
+    qi[k] = j
     k >>= 1
     while k >= 1:
         lft = 2 * k

@@ -96,7 +96,9 @@ FORMAT = "granflow-checkpoint"
 #: of a heap (``engine/heap``, ``engine/where``); a version-1 file is read and its queue
 #: rebuilt from ``engine/ev_time`` (the tree is a function of its leaves)
 FORMAT_VERSION = 2
-#: engine arrays a file may lack: rebuilt from the others
+#: engine arrays rebuilt on loading, not read: the event queue is a function of
+#: ``engine/ev_time``, and its layout may change between versions (a file written before
+#: the leaves held groups of eight keys has a larger tree)
 REBUILT = ("queue_t", "queue_i")
 #: The checkpoint's file name in a run directory.
 CHECKPOINT_NAME = "checkpoint.h5"
@@ -323,11 +325,9 @@ class Checkpoint:
         eng = sim.engine.as_dict()
         if same:
             for name, arr in eng.items():
-                if name in REBUILT and name not in self.engine:
-                    continue
-                self._copy_into(f"engine.{name}", arr, self.engine.get(name))
-            if any(name not in self.engine for name in REBUILT):  # an older file
-                core.rebuild_queue(sim.engine)
+                if name not in REBUILT:
+                    self._copy_into(f"engine.{name}", arr, self.engine.get(name))
+            core.rebuild_queue(sim.engine)
         else:
             for name in ("counters", "last_coll", "diag"):
                 self._copy_into(f"engine.{name}", eng[name], self.engine[name])

@@ -59,6 +59,8 @@ from numba import njit
 from .errors import BlockAccumulator, NotComputedError
 from .strips import StripGrid, _disk_strips, _index, _scratch_len
 
+_COMPILED_DEPS = "8b92db9425005a31"  # numba cache key: tests/cache_keys.py
+
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 
 PI = math.pi
