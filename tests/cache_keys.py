@@ -29,8 +29,9 @@ KEY_LINE = re.compile(r'^_COMPILED_DEPS = "([0-9a-f]*)".*$', re.M)
 
 
 def _compiled(path: Path) -> bool:
-    """Whether the module defines numba-compiled functions."""
-    return "@njit" in path.read_text()
+    """Whether the module defines numba-compiled functions (or intrinsics)."""
+    text = path.read_text()
+    return "@njit" in text or "@intrinsic" in text
 
 
 def _module_file(package_dir: Path, dotted: str) -> Path | None:

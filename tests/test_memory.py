@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import box_config, chute_config
+from numba import njit
 
 from granflow import Simulation
 from granflow.engine import core, memory
@@ -78,3 +79,46 @@ def test_pooled_checkpoint_round_trip(monkeypatch, tmp_path):
         np.testing.assert_array_equal(getattr(a.state, k), getattr(b.state, k), err_msg=k)
     for k, v in a.engine.as_dict().items():
         np.testing.assert_array_equal(v, getattr(b.engine, k), err_msg=k)
+
+
+@njit(cache=False)  # compiled here, so that its machine code can be inspected
+def _sum_with_prefetch(a, b, idx):
+    s = 0.0
+    for k in range(idx.shape[0]):
+        if k + 4 < idx.shape[0]:
+            memory.prefetch(a, idx[k + 4])
+            memory.prefetch(b, idx[k + 4])
+        s += a[idx[k]] + b[idx[k], 1]
+    return s
+
+
+def test_prefetch_is_a_real_prefetch_that_changes_nothing():
+    rng = np.random.default_rng(0)
+    a = rng.random(1000)
+    b = rng.random((1000, 2))
+    idx = rng.integers(0, 1000, 5000)
+    before = (a.copy(), b.copy())
+    assert _sum_with_prefetch(a, b, idx) == sum(a[k] + b[k, 1] for k in idx)
+    np.testing.assert_array_equal(a, before[0])
+    np.testing.assert_array_equal(b, before[1])
+    asm = _sum_with_prefetch.inspect_asm(_sum_with_prefetch.signatures[0])
+    assert "prefetcht0" in asm  # the hint reached the machine code
+
+
+def test_prefetching_changes_no_trajectory(monkeypatch):
+    """The engine prefetches from PREFETCH_MIN particles on (core.advance reads the
+    threshold at each call); with it on and off, the same run is bit-identical."""
+    from granflow.engine import loop as L
+
+    cfg = box_config(n_side=12, nu=0.5, e=0.9, b=0.3)
+    runs = []
+    for threshold in (0, 10**9):
+        monkeypatch.setattr(L, "PREFETCH_MIN", threshold)
+        sim = Simulation(cfg)
+        sim.run(collisions=20_000)
+        runs.append(sim)
+    a, b = runs
+    for k in ("pos", "vel", "spin", "tref"):
+        np.testing.assert_array_equal(getattr(a.state, k), getattr(b.state, k))
+    assert a.counters == b.counters
+    assert a.state.time == b.state.time

@@ -104,7 +104,8 @@ def advance(state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collis
                      eng.ev_kind, eng.ev_partner, eng.pr_time,
                      eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i,
                      eng.geom_f, eng.geom_i, eng.walls, eng.pair_params, eng.counters, log,
-                     eng.diag, float(t_stop), int(max_collisions), int(max_events))
+                     eng.diag, float(t_stop), int(max_collisions), int(max_events),
+                     state.n >= L.PREFETCH_MIN)
 
 
 #: The engine's per-particle arrays (one row per particle), re-ordered with the state's.

@@ -49,10 +49,11 @@ import numpy as np
 from numba import njit
 
 from ..collisions import CLOSURE_TYPE_B, energy_loss, pair_impulse_sep, type_b_impulse
+from .memory import prefetch
 from .prediction import exit_lower, exit_upper, pair_time
 from .queue import KERNEL, queue_build, queue_update
 
-_COMPILED_DEPS = "7c857c5ab275e587"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "da211a44cfef3211"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
 
@@ -129,6 +130,14 @@ L_GT = 11  # tangential slip velocity before the collision
 L_TC = 12  # 1.0 if the TC model made the collision elastic
 L_XI = 13  # x of i's centre at contact
 N_LOG = 14
+
+#: Systems of at least this many particles prefetch (``engine.memory.prefetch``) the
+#: lines an event reads or writes late, as soon as it knows its particles
+#: (:func:`granflow.engine.core.advance` passes ``ahead``). Their
+#: data outgrow the core's cache, and each event's prediction used to wait on these
+#: lines one after another: +7.9 % on the 10^5 box, +6 % at 4 x 10^4, nothing at 10^4
+#: (paired runs); in the chutes, whose data sit in the cache, it only costs (-0.5 %).
+PREFETCH_MIN = 10_000
 
 # diagnostics (diag)
 D_MAX_OVERLAP = 0
@@ -623,12 +632,14 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             ev_time, ev_kind, ev_partner,
             pr_time, pr_partner, pr_pcount, pr_img, qt, qi,
             geom_f, geom_i, walls, pair_params, counters, log, diag,
-            t_stop, max_collisions, max_events):
+            t_stop, max_collisions, max_events, ahead):
     """Process events in time order until the next one is later than ``t_stop``, or
     ``max_collisions`` collisions (pair + wall) or ``max_events`` events have been done, or
     the collision log is full. ``clock[0]`` is the simulated time; it is set to ``t_stop``
     when the loop stops for time. Returns a stop code: 0 time, 1 collisions, 2 events,
     3 log full, 4 invariant violated (debug mode), 5 stalled (10^5 events at one instant).
+    ``ahead``: prefetch the lines an event uses late (see :data:`PREFETCH_MIN`); a hint
+    that changes no result.
     """
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
@@ -688,12 +699,22 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             ev_time[n] = _next_epoch(te, geom_f)
             queue_update(ev_time, qt, qi, n)
             continue
+        if ahead:  # lines this event reads or writes late (the prediction): ask now
+            prefetch(ev_time, i)
+            prefetch(cell, i)
+            prefetch(pr_time, i)
+            prefetch(pr_partner, i)
         kind = ev_kind[i]
         p1 = -1  # the second particle to re-predict (a pair's partner)
         crossed = -1  # the direction of a cell crossing (partial re-scan), or -1
         stale = False
         if kind == EV_PAIR:
             j = ev_partner[i]
+            if ahead:
+                prefetch(ev_time, j)
+                prefetch(cell, j)
+                prefetch(pr_time, j)
+                prefetch(pr_partner, j)
             # a stale event (the partner collided since) is only re-predicted, at its
             # own time (valid: nothing happens before it), not at the clock, so that
             # where a run was stopped and resumed cannot change the round-off

@@ -17,6 +17,10 @@ from __future__ import annotations
 import mmap
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 #: Size of a huge page on x86-64 Linux, and the alignment of the block.
 HUGE_PAGE = 2 << 20
@@ -63,3 +67,33 @@ def pooled(arrays: dict[str, np.ndarray], min_bytes: int | None = None
         out[name] = v
         off += _aligned(a.nbytes)
     return out
+
+
+@intrinsic
+def prefetch(typingctx, arr, idx):
+    """Ask the CPU to bring ``arr[idx]`` (row ``idx`` of a C-contiguous array) into its
+    cache without waiting for it (``llvm.prefetch``: for reading, into every level). A
+    hint only: it never faults, whatever the index, and changes no value."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        index = [context.cast(builder, args[1], idxty, types.intp)]
+        index += [context.get_constant(types.intp, 0)] * (aryty.ndim - 1)
+        ptr = cgutils.get_item_pointer2(
+            context, builder, ary.data, cgutils.unpack_tuple(builder, ary.shape, aryty.ndim),
+            cgutils.unpack_tuple(builder, ary.strides, aryty.ndim), aryty.layout, index,
+            wraparound=False, boundscheck=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+            "llvm.prefetch.p0i8")
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
