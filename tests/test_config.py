@@ -120,6 +120,16 @@ def test_rows_that_close_into_rings_of_touching_disks_are_refused(columns, lengt
         assert w in msg, (w, msg)
 
 
+def test_columns_that_close_into_rings_across_a_periodic_height_are_refused():
+    # a fully periodic box 16 R on a side: 8 rows at 2 R close each column into a ring
+    msg = error_of({"system": {"kind": "box", "solid_fraction": math.pi / 16},
+                    "initial": {"rows": 8, "columns": 2}})
+    for w in ("initial", "8 rows", "each column", "the height = 16 R"):
+        assert w in msg, (w, msg)
+    # the same lattice on a chute (open top) is not periodic in y: no ring
+    Config(system={"length": 16.0}, initial={"rows": 8, "columns": 2})
+
+
 def test_a_ring_of_touching_disks_cannot_advance_in_time():
     """Why the lattice above is refused: five touching disks round a period of 10 R (each
     disk given a random velocity) collide at t = 0 without end. Built by hand, the state

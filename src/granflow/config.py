@@ -434,14 +434,18 @@ class Config(_Section):
                 f"{min(ax, ay):.4g} R, less than a diameter ({d} R): the disks overlap; "
                 "use fewer rows/columns or a larger box"
             )
-        if ax <= d * (1 + 1e-12) and ini.columns * ax >= lx * (1 - 1e-12):
-            raise ValueError(
-                f"initial: {ini.columns} columns at spacing {ax:.4g} R (one diameter) close "
-                f"each row into a ring of touching disks across the period "
-                f"(system.length = {lx:.4g} R): any relative motion then makes infinitely "
-                "many collisions at t = 0, which no event-driven code can resolve; use "
-                "fewer columns or a longer period"
-            )
+        rings = [("columns", ini.columns, ax, lx, "row", "system.length")]
+        if self.system.kind in ("box", "shear"):  # periodic in y as well
+            rings.append(("rows", ini.rows, ay, ly, "column", "the height"))
+        for name, count, a, period, line, what in rings:
+            if a <= d * (1 + 1e-12) and count * a >= period * (1 - 1e-12):
+                raise ValueError(
+                    f"initial: {count} {name} at spacing {a:.4g} R (one diameter) close "
+                    f"each {line} into a ring of touching disks across the period "
+                    f"({what} = {period:.4g} R): any relative motion then makes infinitely "
+                    f"many collisions at t = 0, which no event-driven code can resolve; use "
+                    f"fewer {name} or a longer period"
+                )
         if ini.columns * ax > lx * (1 + 1e-12):
             raise ValueError(
                 f"initial.columns = {ini.columns} at spacing {ax:.4g} R needs "

@@ -133,10 +133,10 @@ N_LOG = 14
 
 #: Systems of at least this many particles prefetch (``engine.memory.prefetch``) the
 #: lines an event reads or writes late, as soon as it knows its particles
-#: (:func:`granflow.engine.core.advance` passes ``ahead``). Their
-#: data outgrow the core's cache, and each event's prediction used to wait on these
-#: lines one after another: +7.9 % on the 10^5 box, +6 % at 4 x 10^4, nothing at 10^4
-#: (paired runs); in the chutes, whose data sit in the cache, it only costs (-0.5 %).
+#: (:func:`granflow.engine.core.advance` passes ``ahead``). Their data outgrow the
+#: core's cache, and each event's prediction used to wait on these lines one after
+#: another: +7.9 % on the 10^5 box, +6 % at 4 x 10^4, nothing at 10^4 (paired runs); in
+#: the chutes, whose data sit in the cache, it only costs (-0.5 %).
 PREFETCH_MIN = 10_000
 
 # diagnostics (diag)
