@@ -136,7 +136,9 @@ N_LOG = 14
 #: (:func:`granflow.engine.core.advance` passes ``ahead``). Their data outgrow the
 #: core's cache, and each event's prediction used to wait on these lines one after
 #: another: +7.9 % on the 10^5 box, +6 % at 4 x 10^4, nothing at 10^4 (paired runs); in
-#: the chutes, whose data sit in the cache, it only costs (-0.5 %).
+#: the chutes, whose data sit in the cache, it only costs (-0.5 %). A pair collision also
+#: prefetches the cell-list heads of both disks' neighbourhoods, read by the scans after
+#: the collision's arithmetic: +5.0 % more on the 10^5 box, +2.4 % at 4 x 10^4.
 PREFETCH_MIN = 10_000
 
 # diagnostics (diag)
@@ -735,6 +737,13 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
         if stale:
             pass
         elif kind == EV_PAIR:
+            if ahead:  # the cell-list heads both re-predictions will scan (a row each)
+                for q in range(2):
+                    ck = cell[i] if q == 0 else cell[j]
+                    for dy in range(-1, 2):
+                        h = ck + dy * nx - 1
+                        h = 0 if h < 0 else h
+                        prefetch(head, h)
             _advance_particle(i, te, pos, vel, tref, gx, gy)
             _advance_particle(j, te, pos, vel, tref, gx, gy)
             ix = pr_img[i, 0] + wrap[j, 0] - wrap[i, 0]
