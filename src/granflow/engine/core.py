@@ -165,7 +165,7 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     pair = eng.ev_kind == L.EV_PAIR
     eng.ev_partner[pair] = new_row[eng.ev_partner[pair]]
     L.rebuild_cells(eng.cell, eng.head, eng.nxt, eng.prv)
-    queue_build(eng.ev_time, eng.queue_t, eng.queue_i)
+    rebuild_queue(eng)
     return order
 
 

@@ -53,7 +53,7 @@ from .memory import prefetch
 from .prediction import exit_lower, exit_upper, pair_time
 from .queue import KERNEL, queue_build, queue_update
 
-_COMPILED_DEPS = "da211a44cfef3211"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "1f3632a311fd9b26"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
 

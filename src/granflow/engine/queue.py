@@ -83,14 +83,17 @@ def queue_build(key, qt, qi):
         qt[m + g] = t
         qi[m + g] = j
     for k in range(m - 1, 0, -1):
-        lft = 2 * k
-        rgt = lft + 1
-        if qt[rgt] < qt[lft]:
-            qt[k] = qt[rgt]
-            qi[k] = qi[rgt]
-        else:
-            qt[k] = qt[lft]
-            qi[k] = qi[lft]
+        qt[k], qi[k] = _play(qt, qi, k)
+
+
+@njit(cache=True, inline="always")
+def _play(qt, qi, k):
+    """The winner ``(time, particle)`` of node ``k``'s two children (the left on ties)."""
+    lft = 2 * k
+    rgt = lft + 1
+    if qt[rgt] < qt[lft]:
+        return qt[rgt], qi[rgt]
+    return qt[lft], qi[lft]
 
 
 @njit(cache=True, inline="always")
@@ -106,14 +109,7 @@ def queue_update(key, qt, qi, i):
     qi[k] = j
     k >>= 1
     while k >= 1:
-        lft = 2 * k
-        rgt = lft + 1
-        if qt[rgt] < qt[lft]:
-            t = qt[rgt]
-            j = qi[rgt]
-        else:
-            t = qt[lft]
-            j = qi[lft]
+        t, j = _play(qt, qi, k)
         if t == qt[k] and j == qi[k]:
             break  # this subtree's winner is unchanged, and so is everything above it
         qt[k] = t
