@@ -8,11 +8,14 @@ Python and from a sweep worker.
 >>> s["collisions"], sorted(p.name for p in __import__("pathlib").Path(out).glob("*.*"))[:2]
 (2000, ['checkpoint.h5', 'config.toml'])
 
-A run directory holds ``config.toml`` (the resolved config), ``summary.json``, the
+A run directory (its layout: :mod:`granflow.io.rundir`) holds ``config.toml`` (the resolved
+config), ``status.json`` (running, interrupted, failed or complete), ``summary.json``, the
 measurement files, ``checkpoint.h5`` (see :mod:`granflow.io.checkpoint`; written every
 ``output.checkpoint_interval`` wall seconds and/or ``output.checkpoint_time`` of simulated
-time, at the end, and on SIGINT/SIGTERM) and, if ``output.trajectory_interval`` is set,
-``trajectory.gsd`` or ``trajectory.xyz`` (see :mod:`granflow.io.trajectory`).
+time, at the end, and on SIGINT/SIGTERM), if ``output.trajectory_interval`` is set,
+``trajectory.gsd`` or ``trajectory.xyz`` (see :mod:`granflow.io.trajectory`), and
+``error.txt`` if the run ended early. :func:`execute` refuses a directory that already
+holds a run unless ``overwrite``; one process at a time runs into a directory.
 :func:`resume` continues a run from its checkpoint toward the goal stored there; the result
 is bit-for-bit the one the uninterrupted run gives.
 """
@@ -28,8 +31,15 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from .config import Config
-from .io.checkpoint import CHECKPOINT_NAME, Checkpointer, CheckpointError, read_checkpoint
+from .config import Config, ConfigError
+from .io import rundir
+from .io.checkpoint import (
+    CHECKPOINT_NAME,
+    Checkpointer,
+    CheckpointError,
+    config_hash,
+    read_checkpoint,
+)
 from .io.files import check_writable, write_json_atomic, write_text_atomic
 from .simulation import Progress, Simulation
 
@@ -162,7 +172,7 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
         from .io.trajectory import GSDTrajectory, XYZTrajectory
 
         cls = GSDTrajectory if oc.trajectory_format == "gsd" else XYZTrajectory
-        traj = sim.attach(cls(out / f"trajectory.{oc.trajectory_format}", float(interval),
+        traj = sim.attach(cls(out / rundir.trajectory_name(oc.trajectory_format), float(interval),
                               append=resuming))
     ckpt = None
     if out is not None and (oc.checkpoint if checkpoint is None else checkpoint):
@@ -196,6 +206,8 @@ def _drive(r: _Run, progress: Callable[[Progress], None] | None,
                 r.meas.run(progress=hook)  # e.g. "until steady, then average"
             else:
                 run_to(sim, r.target_collisions, r.target_time, progress=hook)
+            if progress is not None:
+                progress(_writing(sim, r.out))
             summary = sim.summary()
             if r.meas is not None:
                 summary.update(r.meas.summary())
@@ -205,13 +217,21 @@ def _drive(r: _Run, progress: Callable[[Progress], None] | None,
                         r.meas.write(r.out)
                     else:
                         r.meas.write(r.out, figures=False)
-                write_json_atomic(r.out / "summary.json", summary)
+                write_json_atomic(r.out / rundir.SUMMARY, summary)
             if r.ckpt is not None:
                 r.ckpt.write(sim, complete=True, wall_seconds=sim.wall_seconds)
         finally:
             if r.traj is not None:
                 r.traj.close()
     return summary
+
+
+def _writing(sim: Simulation, out: Path | None) -> Progress:
+    """The progress report of the files' phase, after the simulation."""
+    what = f"writing the summary and files to {out}/" if out is not None else "summarizing"
+    return Progress(sim.state.time, sim.collisions, sim.counters["events"], 1.0, 0.0,
+                    sim.wall_seconds, phase="writing", phase_fraction=None, detail=what,
+                    compile_seconds=sim.compile_seconds)
 
 
 def _check_space(out: Path, sim: Simulation) -> None:
@@ -232,26 +252,58 @@ def execute(config: Config, out_dir: str | Path | None = None,
             progress: Callable[[Progress], None] | None = None,
             observers: Iterable[Any] = (), measure: bool = True, *,
             checkpoint: bool | None = None, trajectory: float | None = None,
-            handle_signals: bool = True) -> dict[str, Any]:
+            handle_signals: bool = True, overwrite: bool = False) -> dict[str, Any]:
     """Simulate ``config`` for ``config.run`` and write ``config.toml`` (the resolved
-    config), ``summary.json``, the measurement files, checkpoints and the trajectory to
-    ``out_dir`` (if given).
+    config), ``status.json``, ``summary.json``, the measurement files, checkpoints and the
+    trajectory to ``out_dir`` (if given).
+
+    A directory that already holds a run (any file of :data:`granflow.io.rundir.RUN_FILES`)
+    is refused with :class:`~granflow.io.rundir.RunDirError`, naming what it holds, unless
+    ``overwrite``: then granflow's run files there are deleted first (no other file). So is
+    a directory another process is running into. A run that ends with an exception leaves
+    ``status.json`` saying ``failed`` or ``interrupted`` and ``error.txt`` saying what
+    happened, where, and what to do; the exception is raised on.
 
     ``checkpoint`` (default ``config.output.checkpoint``) and ``trajectory`` (a simulated-time
     interval; default ``config.output.trajectory_interval``) override the config. With
     ``handle_signals``, SIGINT/SIGTERM write a last checkpoint and raise
     :class:`RunInterrupted`. The output directory is checked for writing (and for free
     space) before any work starts. Returns the summary."""
-    out = check_writable(out_dir) if out_dir is not None else None
+    if out_dir is None:
+        return _execute(config, None, progress, observers, measure, checkpoint, trajectory,
+                        handle_signals, None)
+    out = check_writable(out_dir)
+    with rundir.RunLock(out, "run"):
+        found = rundir.holds_run(out)
+        if found and not overwrite:
+            raise rundir.RunDirError(rundir.refusal(out, found))
+        if found:
+            rundir.clear_run(out)
+        with rundir.RunRecord(out, "run", config_hash=config_hash(config)) as rec:
+            return _execute(config, out, rec.progress(progress), observers, measure,
+                            checkpoint, trajectory, handle_signals, rec)
+
+
+def _execute(config: Config, out: Path | None, progress, observers, measure, checkpoint,
+             trajectory, handle_signals, rec: rundir.RunRecord | None) -> dict[str, Any]:
+    if rec is not None:
+        rec.begin()
     sim = Simulation(config)
+    if rec is not None:
+        rec.sim = sim
     if out is not None:
         _check_space(out, sim)
-        write_text_atomic(out / "config.toml", config.to_toml())
+        write_text_atomic(out / rundir.CONFIG, config.to_toml())
     rc = config.run
     tc = None if rc.collisions is None else sim.collisions + rc.collisions
     tt = None if rc.time is None else sim.state.time + rc.time
     r = _prepare(sim, config, out, observers, measure, checkpoint, trajectory, False, tc, tt)
-    return _drive(r, progress, handle_signals)
+    if rec is not None:
+        rec.meas = r.meas
+    summary = _drive(r, progress, handle_signals)
+    if rec is not None:
+        rec.complete()
+    return summary
 
 
 def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = None, *,
@@ -263,31 +315,71 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
     ``summary.json`` if the run had already finished).
 
     ``config`` defaults to the checkpoint's; one that simulates something else is refused
-    (:class:`~granflow.io.checkpoint.CheckpointError`) unless ``force``. The ``output``
-    settings may differ. ``measure`` defaults to what the original run did. Attach the same
-    ``observers`` (same classes, same triggers) as the original run. Raises
-    ``CheckpointError`` for a missing or damaged checkpoint."""
+    (:class:`~granflow.io.checkpoint.CheckpointError`) unless ``force``. Without
+    ``config``, a checkpoint that does not belong to the directory's ``config.toml`` (its
+    ``config_hash`` differs: a checkpoint of another run) is refused too, unless ``force``
+    (then the checkpoint's run goes on and its config replaces ``config.toml``). The
+    ``output`` settings may differ. ``measure`` defaults to what the original run did.
+    Attach the same ``observers`` (same classes, same triggers) as the original run.
+    Raises ``CheckpointError`` for a missing or damaged checkpoint, and
+    :class:`~granflow.io.rundir.RunDirError` if another process is running into
+    ``out_dir``. Ends like :func:`execute` (``status.json``, ``error.txt``)."""
     out = Path(out_dir)
     if not out.is_dir():
         raise CheckpointError(f"{out}: no such run directory")
-    ck = read_checkpoint(out / CHECKPOINT_NAME)
-    cfg = config if config is not None else ck.config
-    same = ck.check_config(cfg, force)
     check_writable(out)
-    if ck.complete and same:
-        sp = out / "summary.json"
-        if sp.is_file():
-            import json
+    with rundir.RunLock(out, "resume"):
+        ck = read_checkpoint(out / CHECKPOINT_NAME)
+        own = _own_config(out, ck, force and config is None) if config is None else None
+        cfg = config if config is not None else ck.config
+        same = ck.check_config(cfg, force)
+        if ck.complete and same and own in (None, ck.config_hash):
+            sp = out / rundir.SUMMARY
+            if sp.is_file():
+                import json
 
-            return json.loads(sp.read_text())
+                return json.loads(sp.read_text())
+        with rundir.RunRecord(out, "resume", config_hash=config_hash(cfg)) as rec:
+            return _resume(out, ck, cfg, same and own in (None, config_hash(cfg)), force,
+                           rec.progress(progress), observers, measure, trajectory,
+                           handle_signals, rec)
+
+
+def _own_config(out: Path, ck, force: bool) -> str | None:
+    """The config hash of the directory's ``config.toml`` (None if there is none); raises
+    :class:`CheckpointError` if the checkpoint is another config's, unless ``force``."""
+    p = out / rundir.CONFIG
+    if not p.is_file():
+        return None
+    try:
+        h = config_hash(Config.load(p))
+    except (ConfigError, OSError) as err:
+        if force:
+            return ""
+        raise CheckpointError(f"{p}: cannot read the run's config to check the checkpoint "
+                              f"against it ({err}); --force resumes the checkpoint's own "
+                              "config and replaces this file") from None
+    if h != ck.config_hash and not force:
+        raise CheckpointError(
+            f"{ck.path} does not belong to the run in {out}/: it was written by another "
+            f"configuration (checkpoint hash {ck.config_hash[:12]}, {rundir.CONFIG} "
+            f"{h[:12]}), and resuming it would replace this run's files with another run's. "
+            f"Move it away (and start this run again with `granflow run {p} --out {out} "
+            f"--overwrite`), or --force to continue the checkpoint's run, whose config then "
+            f"replaces {rundir.CONFIG}")
+    return h
+
+
+def _resume(out: Path, ck, cfg: Config, same: bool, force: bool, progress, observers,
+            measure, trajectory, handle_signals, rec: rundir.RunRecord) -> dict[str, Any]:
     sim = ck.simulation(cfg, force=force)
+    rec.sim = sim
     _check_space(out, sim)
-    if not same:
-        write_text_atomic(out / "config.toml", cfg.to_toml())
     if measure is None:
         measure = bool(ck.runner.get("measure", True))
     r = _prepare(sim, cfg, out, observers, measure, None, trajectory, True,
                  ck.target_collisions, ck.target_time)
+    rec.meas = r.meas
     if r.meas is not None and hasattr(r.meas, "run") and not hasattr(r.meas, "load_state_dict") \
             and not force:
         if r.traj is not None:
@@ -296,8 +388,14 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
             f"{ck.path}: the measurement object ({type(r.meas).__qualname__}) cannot restore "
             "its accumulators (no load_state_dict), so resuming would not reproduce the "
             "uninterrupted run's profiles; use --force to continue with fresh measurements")
+    rec.begin()
+    (out / rundir.ERROR).unlink(missing_ok=True)
+    if not same:
+        write_text_atomic(out / rundir.CONFIG, cfg.to_toml())
     ck.restore_observers(sim, measure=r.meas)
-    return _drive(r, progress, handle_signals)
+    summary = _drive(r, progress, handle_signals)
+    rec.complete()
+    return summary
 
 
 def _attach_measurements(sim: Simulation, config: Config):

@@ -30,6 +30,59 @@ class SimulationError(RuntimeError):
     """The run cannot go on (an invariant was violated, or time stopped advancing)."""
 
 
+class _CompileClock:
+    """Wall seconds numba has spent compiling kernels or loading them from its cache in
+    this process: the time its compiler lock was held (numba's event API; nested
+    compilations counted once). Read with :func:`compile_seconds`."""
+
+    def __init__(self) -> None:
+        self.total = 0.0
+        self._depth = 0
+        self._t0 = 0.0
+
+    def on_start(self, event) -> None:
+        if self._depth == 0:
+            self._t0 = _time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, event) -> None:
+        self._depth = max(0, self._depth - 1)
+        if self._depth == 0:
+            self.total += _time.perf_counter() - self._t0
+
+    def now(self) -> float:
+        """The total so far, a compilation under way included."""
+        return self.total + (_time.perf_counter() - self._t0 if self._depth else 0.0)
+
+
+def _install_compile_clock() -> _CompileClock:
+    clock = _CompileClock()
+    try:
+        from numba.core import event
+
+        class _Listener(event.Listener):
+            def on_start(self, ev) -> None:
+                clock.on_start(ev)
+
+            def on_end(self, ev) -> None:
+                clock.on_end(ev)
+
+        event.register("numba:compiler_lock", _Listener())
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numba
+        pass
+    return clock
+
+
+_COMPILE_CLOCK = _install_compile_clock()
+
+
+def compile_seconds() -> float:
+    """Wall seconds this process has spent compiling numba kernels or loading them from
+    the cache (``NUMBA_CACHE_DIR``) so far: ~20-30 s the first time with an empty cache,
+    about a second from a warm one."""
+    return _COMPILE_CLOCK.now()
+
+
 # --------------------------------------------------------------------------- triggers
 @dataclass
 class Periodic:
@@ -87,7 +140,17 @@ class Observer(Protocol):
 
 @dataclass
 class Progress:
-    """What a progress callback receives."""
+    """What a progress callback receives.
+
+    ``fraction`` is the share of the whole run done (an estimate while a measurement runs
+    until the flow is steady); ``collisions_per_second`` the event loop's rate in the
+    current stretch, numba's compilation left out; ``wall_seconds`` the stretch's wall
+    time. A measurement driving the run also says its ``phase`` (``"probe"``,
+    ``"transient"``, ``"averaging"``, ``"writing"``), the share of that phase done
+    (``phase_fraction``; None for the transient, whose end is not known in advance) and
+    a ``detail`` for people, e.g. ``"averaging: 40% of 2,000,000 collisions"``.
+    ``compile_seconds``: numba's compilation so far in the simulation (see
+    :func:`compile_seconds`)."""
 
     time: float
     collisions: int
@@ -95,6 +158,10 @@ class Progress:
     fraction: float
     collisions_per_second: float
     wall_seconds: float
+    phase: str = ""
+    phase_fraction: float | None = None
+    detail: str = ""
+    compile_seconds: float = 0.0
 
 
 @dataclass
@@ -118,6 +185,7 @@ class Simulation:
     """
 
     def __init__(self, config: Config | None = None, state: State | None = None) -> None:
+        start, comp0 = _time.perf_counter(), compile_seconds()
         self.config = config if config is not None else Config()
         self.state = state if state is not None else perturbed_lattice(self.config)
         self.boundary = boundary_from_config(self.config, self.state)
@@ -148,6 +216,16 @@ class Simulation:
         self._attached: list[_Attached] = []
         self.wall_seconds = 0.0
         self._jam_mark = (0, 0)  # (collisions, floored collisions) at the window start
+        #: wall seconds of this process's event loop (``run`` calls, compilation left
+        #: out), and the collisions and events it did: what the rates are of
+        self.loop_seconds = 0.0
+        self._loop_done = [0, 0]
+        #: seconds numba spent compiling (or loading) kernels for this simulation, in
+        #: this process: building it and in ``run`` calls
+        self.compile_seconds = compile_seconds() - comp0
+        #: wall seconds building this simulation (initial state, engine, first
+        #: predictions), numba's compilation of what it calls included
+        self.startup_seconds = _time.perf_counter() - start
 
     # -- observers -------------------------------------------------------------------
     def attach(self, observer: Any, trigger: Trigger | None = None) -> Any:
@@ -248,6 +326,8 @@ class Simulation:
         c0 = self.collisions
         c_end = c0 + collisions if collisions is not None else 2**62
         wall0 = _time.perf_counter()
+        comp0 = compile_seconds()
+        ev0 = int(eng.counters[L.C_EVENTS])
         last_report = wall0
         if (self._sort_every and eng.counters[L.C_EVENTS] == 0
                 and eng.counters[L.C_STALE] == 0):
@@ -285,10 +365,16 @@ class Simulation:
             now = _time.perf_counter()
             if progress is not None and now - last_report >= progress_interval:
                 last_report = now
-                progress(self._progress(wall0, now, c0, c_end, t_end, time))
-        self.wall_seconds += _time.perf_counter() - wall0
+                progress(self._progress(wall0, now, c0, c_end, t_end, time, comp0))
+        spent, compiling = _time.perf_counter() - wall0, compile_seconds() - comp0
+        self.wall_seconds += spent
+        self.compile_seconds += compiling
+        self.loop_seconds += max(0.0, spent - compiling)
+        self._loop_done[0] += self.collisions - c0
+        self._loop_done[1] += int(eng.counters[L.C_EVENTS]) - ev0
         if progress is not None:
-            progress(self._progress(wall0, _time.perf_counter(), c0, c_end, t_end, time))
+            progress(self._progress(wall0, _time.perf_counter(), c0, c_end, t_end, time,
+                                    comp0))
 
     def _check_jam(self) -> None:
         """Raise if almost every collision of the last ``engine.jam_window`` was one the
@@ -312,13 +398,16 @@ class Simulation:
                 "Simulated time is barely advancing; set engine.jam_fraction = 1 to go on."
             )
 
-    def _progress(self, wall0, now, c0, c_end, t_end, time) -> Progress:
+    def _progress(self, wall0, now, c0, c_end, t_end, time, comp0) -> Progress:
         done_c = self.collisions - c0
         frac_c = done_c / (c_end - c0) if c_end < 2**62 and c_end > c0 else 0.0
         frac_t = 1 - (t_end - self.state.time) / time if time else 0.0
         el = max(now - wall0, 1e-12)
+        comp = compile_seconds()
+        loop = max(el - (comp - comp0), 1e-9)  # the rate of the loop, not of the compiler
         return Progress(self.state.time, self.collisions, int(self.engine.counters[L.C_EVENTS]),
-                        min(1.0, max(frac_c, frac_t)), done_c / el, el)
+                        min(1.0, max(frac_c, frac_t)), done_c / loop, el,
+                        compile_seconds=self.compile_seconds + comp - comp0)
 
     def _drain_log(self) -> None:
         k = int(self.engine.counters[L.C_LOG])
@@ -359,13 +448,18 @@ class Simulation:
     def summary(self) -> dict[str, Any]:
         """Whole-run scalars for ``summary.json``."""
         c = self.counters
-        ws = self.wall_seconds
+        loop = self.loop_seconds
         return {
             **c,
             "time": self.state.time,
-            "wall_seconds": ws,
-            "collisions_per_second": c["collisions"] / ws if ws > 0 else None,
-            "events_per_second": c["events"] / ws if ws > 0 else None,
+            "wall_seconds": self.wall_seconds,
+            "startup_seconds": self.startup_seconds,
+            "compile_seconds": self.compile_seconds,
+            "loop_seconds": loop,
+            # the event loop's rates (this process's part of a resumed run), without numba's
+            # compilation: a first run with an empty cache would quote a fifth of the speed
+            "collisions_per_second": self._loop_done[0] / loop if loop > 0 else None,
+            "events_per_second": self._loop_done[1] / loop if loop > 0 else None,
             "seed": self.config.seed,
             "n_particles": self.state.n,
             # re-orderings of the particles in memory (engine.sort_interval): one at the

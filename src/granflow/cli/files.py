@@ -5,16 +5,17 @@ from __future__ import annotations
 
 import json
 import math
+import time
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import typer
 
+from ..io import rundir as RD
 from ..io.checkpoint import CHECKPOINT_NAME, CheckpointError, checkpoint_info
-from ..simulation import SimulationError
 from . import app
-from .common import fail, load_config, progress_display
+from .common import fail, load_config, progress_display, run_failed
 
 
 def _existing_dir(directory: Path) -> Path:
@@ -35,8 +36,9 @@ def resume(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
 ) -> None:
     """Continue an interrupted run from its last checkpoint, to the goal it was started
-    with; the result is the one the uninterrupted run gives, bit for bit."""
-    from ..runner import RunInterrupted
+    with; the result is the one the uninterrupted run gives, bit for bit. A checkpoint that
+    belongs to another config than the directory's config.toml is refused (--force takes
+    it)."""
     from ..runner import resume as resume_run
 
     _existing_dir(directory)
@@ -45,14 +47,12 @@ def resume(
         done = bool(checkpoint_info(directory).get("complete"))
     except CheckpointError as err:
         fail(str(err), code=1)
+    since = time.time()
     try:
         with progress_display("resume", quiet) as cb:
             summary = resume_run(directory, progress=cb, config=cfg, force=force)
-    except RunInterrupted as err:
-        typer.echo(str(err), err=True)
-        raise typer.Exit(130) from None
-    except (SimulationError, OSError) as err:  # CheckpointError is an OSError
-        fail(str(err), code=1)
+    except BaseException as err:  # noqa: BLE001 - reported; the traceback is in error.txt
+        run_failed(err, directory / RD.ERROR, since)
     if done:
         typer.echo(f"granflow resume: the run in {directory}/ was already complete")
     _print_summary(summary, directory)
@@ -116,9 +116,9 @@ def movie(
     _existing_dir(directory)
     tp = trajectory_path(directory)
     if tp is None:
-        fail(f"{directory}: no trajectory.gsd or trajectory.xyz (run with "
+        fail(f"{directory}: no {' or '.join(RD.TRAJECTORIES)} (run with "
              "output.trajectory_interval set)", code=1)
-    target = out if out is not None else directory / "movie.gif"
+    target = out if out is not None else directory / RD.MOVIE
     try:
         p = render_movie(tp, target, color_by=color, fps=fps, stride=stride,
                          max_frames=max_frames, dpi=dpi)
@@ -135,10 +135,10 @@ def run_info(directory: Path) -> dict[str, Any]:
     d = Path(directory)
     info: dict[str, Any] = {"directory": str(d)}
     cfg: dict[str, Any] | None = None
-    if (d / "config.toml").is_file():
+    if (d / RD.CONFIG).is_file():
         try:
-            cfg = tomllib.loads((d / "config.toml").read_text())
-        except (OSError, tomllib.TOMLDecodeError) as err:
+            cfg = tomllib.loads((d / RD.CONFIG).read_text())
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
             info["config_error"] = str(err)
     ck: dict[str, Any] | None = None
     if (d / CHECKPOINT_NAME).is_file():
@@ -156,9 +156,9 @@ def run_info(directory: Path) -> dict[str, Any]:
     if cfg is not None:
         info["case"] = _case(cfg)
     summary = None
-    if (d / "summary.json").is_file():
+    if (d / RD.SUMMARY).is_file():
         try:
-            summary = json.loads((d / "summary.json").read_text())
+            summary = json.loads((d / RD.SUMMARY).read_text())
         except (OSError, ValueError) as err:
             info["summary_error"] = str(err)
     if ck is not None:
@@ -167,31 +167,12 @@ def run_info(directory: Path) -> dict[str, Any]:
             "interrupted", "created", "wall_seconds", "n_particles", "format_version")}
     if summary is not None:
         info["summary"] = summary
-    tc = ck.get("target_collisions") if ck else None
-    tt = ck.get("target_time") if ck else None
-    if ck is None and cfg is not None:
-        tc = cfg.get("run", {}).get("collisions")
-        tt = cfg.get("run", {}).get("time")
-    tc = None if tc is None or tc < 0 else int(tc)
-    tt = None if tt is None or (isinstance(tt, float) and math.isnan(tt)) else float(tt)
-    src = ck or summary or {}
-    fr = []
-    if src and tc:
-        fr.append(src.get("collisions", 0) / tc)
-    if src and tt:
-        fr.append(src.get("time", 0.0) / tt)
-    info["progress"] = {"collisions": src.get("collisions"), "time": src.get("time"),
-                        "target_collisions": tc, "target_time": tt,
-                        "fraction": min(1.0, max(fr)) if fr else None}
-    if summary is not None and (ck is None or ck.get("complete")):
-        info["status"] = "complete"
-    elif ck is not None and ck.get("interrupted"):
-        info["status"] = f"interrupted ({ck['interrupted']}); continue with granflow resume"
-    elif ck is not None:
-        info["status"] = ("stopped or still running (last checkpoint " + str(ck.get("created"))
-                          + "); continue with granflow resume")
-    else:
-        info["status"] = "not started (no checkpoint or summary)" if cfg else "not a run"
+    rs = RD.run_state(d)
+    if rs.get("state"):
+        info["run_status"] = rs
+    complete = summary is not None and (ck is None or bool(ck.get("complete")))
+    info["progress"] = _progress(d, cfg, ck, summary, complete)
+    info["status"] = _status(d, rs, ck, summary, cfg, complete)
     if summary is not None and "steady_state" in summary:
         info["steady_state"] = summary["steady_state"]
     tp = trajectory_path(d)
@@ -207,6 +188,93 @@ def run_info(directory: Path) -> dict[str, Any]:
         except TrajectoryError as err:
             info["trajectory_error"] = str(err)
     return info
+
+
+def _driven(d: Path, cfg, ck, summary) -> bool:
+    """Whether the standard measurement drove the run (until steady, then averaging), so
+    that ``run.collisions`` is the averaging window's length, not the run's."""
+    if ck is not None:
+        return any(str(o).endswith(".StandardSampler") for o in ck.get("observers", ()))
+    if summary is not None:
+        return "averaging_collisions" in summary
+    return False
+
+
+def _progress(d: Path, cfg, ck, summary, complete: bool) -> dict[str, Any]:
+    tc = ck.get("target_collisions") if ck else None
+    tt = ck.get("target_time") if ck else None
+    if ck is None and cfg is not None:
+        tc = cfg.get("run", {}).get("collisions")
+        tt = cfg.get("run", {}).get("time")
+    tc = None if tc is None or tc < 0 else int(tc)
+    tt = None if tt is None or (isinstance(tt, float) and math.isnan(tt)) else float(tt)
+    src = (summary if complete else ck or summary) or {}
+    out: dict[str, Any] = {"collisions": src.get("collisions"), "time": src.get("time")}
+    if _driven(d, cfg, ck, summary):
+        # run.collisions is the averaging window's length: the phases say how far it got
+        out.update(target_collisions=None, target_time=None,
+                   fraction=1.0 if complete else None)
+        if complete:
+            out["phases"] = {k: summary.get(k) for k in ("transient_collisions",
+                                                         "averaging_collisions")}
+        elif ck is not None:
+            out.update(_checkpoint_phase(d, ck))
+        return out
+    fr = []
+    if src and tc:
+        fr.append(src.get("collisions", 0) / tc)
+    if src and tt:
+        fr.append(src.get("time", 0.0) / tt)
+    out.update(target_collisions=tc, target_time=tt,
+               fraction=min(1.0, max(fr)) if fr else None)
+    return out
+
+
+def _checkpoint_phase(d: Path, ck: dict[str, Any]) -> dict[str, Any]:
+    """The measurement's phase at the checkpoint (where a resume goes on from)."""
+    from ..io.checkpoint import read_checkpoint
+
+    try:
+        m = read_checkpoint(d).measure or {}
+    except CheckpointError:
+        return {}
+    if "phase" not in m:
+        return {}
+    from ..measure.standard import phase_progress
+
+    plan = {k[5:]: v for k, v in m.items() if k.startswith("plan_")}
+    return phase_progress(str(m["phase"]), plan, int(ck.get("collisions", 0)),
+                          float(ck.get("time", 0.0)))
+
+
+def _status(d: Path, rs: dict[str, Any], ck, summary, cfg, complete: bool) -> str:
+    state = rs.get("state", "")
+    resumable = ck is not None and not ck.get("complete")
+    go_on = (f"; continue with `granflow resume {d}`" if resumable else
+             f"; no checkpoint to resume from: start again with `granflow run "
+             f"{d}/{RD.CONFIG} --out {d} --overwrite`")
+    if state == "complete" or (complete and state in ("", "killed")):
+        return "complete"
+    if state == "running":
+        return (f"running ({rs.get('command', 'run')}, pid {rs.get('pid')} on "
+                f"{rs.get('host')}, since {rs.get('started')})")
+    if state == "killed":
+        return (f"killed or crashed while running: status.json says running (pid "
+                f"{rs.get('pid')} on {rs.get('host')}, last update {rs.get('updated')}), "
+                "but no process holds the run's lock" + go_on)
+    if state == "interrupted":
+        sig = rs.get("signal") or (ck or {}).get("interrupted") or "interrupted"
+        return f"interrupted ({sig}, {rs.get('updated')})" + go_on
+    if state == "failed":
+        return (f"failed ({rs.get('updated')}): {str(rs.get('error', '?')).rstrip('.')}; "
+                f"see {d / RD.ERROR}")
+    # no status.json (a run of an older granflow): from the files
+    if ck is not None and ck.get("interrupted"):
+        return f"interrupted ({ck['interrupted']}); continue with granflow resume"
+    if ck is not None:
+        return ("stopped or still running (last checkpoint " + str(ck.get("created"))
+                + "); continue with granflow resume")
+    return "not started (no checkpoint or summary)" if cfg else "not a run"
 
 
 def _case(cfg: dict[str, Any]) -> dict[str, Any]:
@@ -234,7 +302,11 @@ def _format_info(info: dict[str, Any]) -> str:
                      f"disks; eps_p {c['restitution']}, eps_w {c['wall_restitution']} "
                      f"(wall closure {c['wall_closure']}); seed {c['seed']}")
     lines.append(f"status      {info['status']}")
+    rs = info.get("run_status", {})
     p = info.get("progress", {})
+    if rs.get("state") != "complete" and rs.get("progress") and \
+            rs["progress"] != p.get("detail"):
+        lines.append(f"phase       {rs['progress']} (as of {rs.get('updated')})")
     if p.get("collisions") is not None:
         goal = []
         if p.get("target_collisions"):
@@ -242,8 +314,18 @@ def _format_info(info: dict[str, Any]) -> str:
         if p.get("target_time"):
             goal.append(f"t = {p['target_time']:g}")
         frac = f" ({100 * p['fraction']:.1f}%)" if p.get("fraction") is not None else ""
-        lines.append(f"progress    {p['collisions']:,d} collisions, t = {p['time']:.4g} "
-                     f"sqrt(R/g){frac}" + (f" of {' / '.join(goal)}" if goal else ""))
+        where = "at the last checkpoint: " if p.get("detail") else ""
+        lines.append(f"progress    {where}{p['collisions']:,d} collisions, t = "
+                     f"{p['time']:.4g} sqrt(R/g){frac}" +
+                     (f" of {' / '.join(goal)}" if goal else ""))
+        if p.get("detail"):
+            lines.append(f"phase       {p['detail']} (at the last checkpoint)")
+        ph = p.get("phases") or {}
+        if ph.get("transient_collisions") is not None:
+            lines.append(f"phases      transient {RD.count_text(ph['transient_collisions'])}"
+                         f" collisions, averaging {ph.get('averaging_collisions') or 0:,d}")
+        elif ph.get("averaging_collisions") is not None:
+            lines.append(f"phases      averaging {ph['averaging_collisions']:,d} collisions")
     ck = info.get("checkpoint")
     if ck:
         lines.append(f"checkpoint  {CHECKPOINT_NAME}, written {ck['created']}, "

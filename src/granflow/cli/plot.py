@@ -22,7 +22,9 @@ def plot(
     """Draw the profiles the way the paper does (y/R vertical; velocity, solid fraction,
     temperature side by side, with error bars) to profiles.png/svg, and the stress checks
     (sigma_yy vs overburden, -sigma_xy/sigma_yy vs tan(alpha), chi(nu)) to stress.png/svg."""
-    path = directory / "profiles.nc"
+    from ..io.rundir import PROFILES_NC
+
+    path = directory / PROFILES_NC
     if not path.is_file():
         fail(f"{path}: not found (run `granflow run --out {directory}` first)")
     fmts = tuple(f.strip().lower() for f in formats.split(",") if f.strip())

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import time as _time
 from pathlib import Path
 
 import typer
 
-from ..runner import RunInterrupted, execute
-from ..simulation import SimulationError
+from ..io.rundir import ERROR, RunDirError
+from ..runner import execute
 from . import app
-from .common import fail, load_config, progress_display
+from .common import fail, load_config, progress_display, run_failed
 
 
 @app.command()
@@ -20,9 +21,12 @@ def run(
     time: float | None = typer.Option(None, help="override run.time (sqrt(R/g))"),
     seed: int | None = typer.Option(None, help="override seed"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="if --out holds a run, delete "
+                                   "granflow's run files there first (no other file)"),
 ) -> None:
     """Simulate a case (default: Fig. 3's 10x4 chute at 30 deg) and write config.toml,
-    summary.json and the measured profiles to --out."""
+    summary.json and the measured profiles to --out. A directory that already holds a run
+    is refused: continue it with `granflow resume DIR`, or replace it with --overwrite."""
     cfg = load_config(config)
     upd: dict = {}
     if collisions is not None or time is not None:
@@ -34,14 +38,14 @@ def run(
             cfg = cfg.updated(seed=seed)
     except ValueError as err:
         fail(str(err))
+    since = _time.time()
     try:
         with progress_display("run", quiet) as cb:
-            summary = execute(cfg, out, progress=cb)
-    except RunInterrupted as err:
-        typer.echo(str(err), err=True)
-        raise typer.Exit(130) from None
-    except (SimulationError, OSError) as err:
-        fail(str(err), code=1)
+            summary = execute(cfg, out, progress=cb, overwrite=overwrite)
+    except RunDirError as err:
+        fail(str(err))
+    except BaseException as err:  # noqa: BLE001 - reported; the traceback is in error.txt
+        run_failed(err, out / ERROR, since)
     _print_summary(summary, out)
 
 
@@ -53,8 +57,13 @@ def _print_summary(s: dict, out: Path) -> None:
         f"wall {s['wall_collisions']:,d})",
         f"  events       {s['events']:>12,d}",
         f"  sim. time    {s['time']:>12.3f}  sqrt(R/g)",
-        f"  wall time    {s['wall_seconds']:>12.2f}  s   ({rate:,.0f} collisions/s)",
+        f"  wall time    {s['wall_seconds']:>12.2f}  s   " + (
+            f"(event loop {s['loop_seconds']:.2f} s: {rate:,.0f} collisions/s)"
+            if s.get("loop_seconds") is not None else f"({rate:,.0f} collisions/s)"),
     ]
+    if s.get("compile_seconds") is not None:
+        lines.append(f"  compiling    {s['compile_seconds']:>12.2f}  s   (numba kernels, compiled "
+                     "or loaded from the cache; not in the rate)")
     for key, label in (("slip_ratio", "slip / max velocity"), ("max_solid_fraction",
                        "max solid fraction"), ("steady_state", "steady state")):
         if key in s:

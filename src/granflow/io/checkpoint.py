@@ -90,6 +90,7 @@ import numpy as np
 from ..config import Config, ConfigError
 from ..engine import core
 from ..simulation import EveryCollisions, Periodic, Simulation
+from .rundir import CHECKPOINT
 
 FORMAT = "granflow-checkpoint"
 #: 2: the event queue is a tournament tree (``engine/queue_t``, ``engine/queue_i``) instead
@@ -100,8 +101,8 @@ FORMAT_VERSION = 2
 #: ``engine/ev_time``, and its layout may change between versions (a file written before
 #: the leaves held groups of eight keys has a larger tree)
 REBUILT = ("queue_t", "queue_i")
-#: The checkpoint's file name in a run directory.
-CHECKPOINT_NAME = "checkpoint.h5"
+#: The checkpoint's file name in a run directory (:data:`granflow.io.rundir.CHECKPOINT`).
+CHECKPOINT_NAME = CHECKPOINT
 STATE_FIELDS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
                 "clock")  # at least these; any other array field of State is saved too
 #: State arrays an older file may lack, and their meaning then: ``tag`` (row = id).

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from ..simulation import Periodic, Simulation
+from .rundir import TRAJECTORIES
 
 XYZ_PROPERTIES = "species:S:1:pos:R:2:velo:R:2:radius:R:1:omega:R:1"
 SPIN_CHUNK = "particles/Angular Velocity"
@@ -67,6 +68,14 @@ SPIN_CHUNK = "particles/Angular Velocity"
 
 class TrajectoryError(OSError):
     """A trajectory file cannot be read or written; the message names the file."""
+
+
+def _normal_mode(path: str | Path) -> None:
+    """Give ``path`` the permissions of a file the user creates (0666 less the umask), as
+    every other file of a run has: the GSD library creates 0640 and ``mkstemp`` 0600."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
 
 
 def _type_names(species: np.ndarray) -> list[str]:
@@ -149,6 +158,7 @@ class GSDTrajectory:
                 self._file = gsd.hoomd.open(str(self.path), "r+")
             else:
                 self._file = gsd.hoomd.open(str(self.path), "w")
+                _normal_mode(self.path)
             self.frames = len(self._file)
         except (OSError, RuntimeError, ValueError) as err:
             raise TrajectoryError(f"{self.path}: cannot open GSD trajectory: {err}") from None
@@ -238,6 +248,7 @@ class GSDTrajectory:
             self._file = gsd.hoomd.open(str(self.path), "r+")
         else:
             self._file = gsd.hoomd.open(str(self.path), "w")
+            _normal_mode(self.path)
         self.frames = len(self._file)
 
 
@@ -260,6 +271,7 @@ def _truncate_gsd(path: Path, keep: int) -> None:
                         if src.chunk_exists(frame=i, name=name):
                             dst.write_chunk(name, src.read_chunk(frame=i, name=name))
                     dst.end_frame()
+            os.chmod(tmp, path.stat().st_mode & 0o7777)  # the file's own mode, not 0600
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
@@ -349,7 +361,7 @@ class XYZTrajectory:
 def trajectory_path(directory: str | Path) -> Path | None:
     """The trajectory file in a run directory (GSD preferred), or None."""
     d = Path(directory)
-    for name in ("trajectory.gsd", "trajectory.xyz"):
+    for name in TRAJECTORIES:
         if (d / name).is_file():
             return d / name
     return None

@@ -46,6 +46,7 @@ h5netcdf), ``profiles.csv`` (the same table) and the figures ``profiles.png/svg`
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -56,6 +57,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from ..io import rundir as RD
 from ..io.files import write_bytes_atomic, write_text_atomic
 from ..simulation import Periodic, Progress, SimulationError
 from . import profiles as P
@@ -67,7 +69,8 @@ from .strips import PI, _disk_strips, _index, _scratch_len
 
 _COMPILED_DEPS = "32c7a6a4d9138864"  # numba cache key: tests/cache_keys.py
 
-__all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS"]
+__all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
+           "phase_progress"]
 
 #: ``measure.sample_interval = "auto"``: one sample per ``max(this, N)`` collisions. With
 #: 40 disks (the paper's case) the error bars of nu, u and T are the same at one sample per
@@ -359,8 +362,9 @@ class ChuteMeasurement:
                     fr.append((p.time - ts) / (end_t - ts))
                 f0 = float(self._plan.get("frac0", 0.0))
                 frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
-            progress(Progress(p.time, p.collisions, p.events, float(min(1.0, max(0.0, frac))),
-                              p.collisions_per_second, p.wall_seconds))
+            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
+                                         **phase_progress(self.phase, self._plan,
+                                                          p.collisions, p.time)))
 
         while self.phase == "transient":
             self._plan.update(last_c=sim.collisions, last_t=sim.state.time)
@@ -662,17 +666,17 @@ class ChuteMeasurement:
         ser = self.series_table()
         paths = []
         data = ds.to_netcdf(engine="h5netcdf")
-        paths.append(write_bytes_atomic(out / "profiles.nc", bytes(data)))
+        paths.append(write_bytes_atomic(out / RD.PROFILES_NC, bytes(data)))
         cols = ["y"] + [v for v in ds.data_vars]
         table = np.column_stack([ds["y"].values] + [ds[v].values for v in ds.data_vars])
         buf = io.StringIO()
         buf.write(",".join(cols) + "\n")
         np.savetxt(buf, table, delimiter=",", fmt="%.10g")
-        paths.append(write_text_atomic(out / "profiles.csv", buf.getvalue()))
+        paths.append(write_text_atomic(out / RD.PROFILES_CSV, buf.getvalue()))
         buf = io.StringIO()
         buf.write(",".join(ser) + "\n")
         np.savetxt(buf, np.column_stack(list(ser.values())), delimiter=",", fmt="%.10g")
-        paths.append(write_text_atomic(out / "series.csv", buf.getvalue()))
+        paths.append(write_text_atomic(out / RD.SERIES_CSV, buf.getvalue()))
         if not figures:
             return paths
         try:
@@ -698,6 +702,54 @@ class ChuteMeasurement:
         if "interval" in self._plan:  # the interval an auto run chose (and its phase)
             self._apply_interval(float(self._plan["interval"]),
                                  float(self._plan["interval_phase"]))
+
+
+def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
+                   time: float) -> dict[str, Any]:
+    """Where a :class:`ChuteMeasurement` is, for people: ``phase``, ``phase_fraction`` (the
+    share of the phase done; None in the transient, which lasts until the flow is steady)
+    and ``detail``, e.g. ``"transient: 2.2 M collisions, t = 812, not yet steady (next
+    check at 2.8 M, gives up at 20.0 M)"`` or ``"averaging: 40% of 2,000,000 collisions"``.
+    ``plan`` is the measurement's plan (its checkpointed ``plan_*`` fields without the
+    prefix), ``collisions``/``time`` where the run is."""
+    from ..io.rundir import count_text
+
+    c0 = int(plan.get("c0", 0))
+    t0 = float(plan.get("t0", 0.0))
+    if phase == "probe":
+        end = int(plan.get("probe_c", c0)) - c0
+        done = collisions - c0
+        return {"phase": "probe", "phase_fraction": min(1.0, done / end) if end > 0 else None,
+                "detail": f"probe: {count_text(done)} collisions, measuring the collision "
+                          "rate for the sample interval"}
+    if phase == "transient":
+        done = collisions - c0
+        extra = []
+        if plan.get("check_c") is not None:
+            extra.append(f"next check at {count_text(int(plan['check_c']) - c0)}")
+        if plan.get("max_c") is not None:
+            extra.append(f"gives up at {count_text(int(plan['max_c']) - c0)}")
+        elif plan.get("max_t") is not None:
+            extra.append(f"gives up at t = {float(plan['max_t']):.4g}")
+        return {"phase": "transient", "phase_fraction": None,
+                "detail": f"transient: {count_text(done)} collisions, t = {time:.4g}, not "
+                          "yet steady" + (f" ({', '.join(extra)})" if extra else "")}
+    if phase in ("averaging", "done"):
+        cs = int(plan.get("avg_c0", c0))
+        ts = float(plan.get("avg_t0", t0))
+        end_c, end_t = plan.get("end_c"), plan.get("end_t")
+        fr, goal = [], []
+        if end_c is not None and int(end_c) > cs:
+            fr.append((collisions - cs) / (int(end_c) - cs))
+            goal.append(f"{int(end_c) - cs:,d} collisions")
+        if end_t is not None and float(end_t) > ts:
+            fr.append((time - ts) / (float(end_t) - ts))
+            goal.append(f"t = {float(end_t) - ts:.4g}")
+        f = min(1.0, max(0.0, max(fr))) if fr else None
+        pct = f"{100 * f:.0f}% of " if f is not None else ""
+        return {"phase": "averaging", "phase_fraction": f,
+                "detail": f"averaging: {pct}{' / '.join(goal) or 'the window'}"}
+    return {"phase": phase, "phase_fraction": None, "detail": phase}
 
 
 def _jsonable(x: Any) -> Any:

@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..io.files import write_bytes_atomic
+from ..io.rundir import PROFILES_FIGURE, STRESS_FIGURE
 
 __all__ = ["profiles_figure", "stress_figure", "write_figures"]
 
@@ -157,7 +158,7 @@ def write_figures(ds, out_dir: str | Path, formats=("png", "svg"),
     """Write ``profiles.<fmt>`` and ``stress.<fmt>`` into ``out_dir`` (atomically)."""
     out = Path(out_dir)
     paths = []
-    for stem, make in (("profiles", profiles_figure), ("stress", stress_figure)):
+    for stem, make in ((PROFILES_FIGURE, profiles_figure), (STRESS_FIGURE, stress_figure)):
         fig = make(ds)
         for fmt in formats:
             buf = io.BytesIO()

@@ -168,6 +168,7 @@ def load_frame(run_dir: str | Path, source: str = "auto", index: int = -1) -> Fr
     ``trajectory.gsd``/``.xyz``), ``"checkpoint"`` (the state in ``checkpoint.h5``), or
     ``"auto"``: whichever is later in simulated time (the checkpoint if both are)."""
     from ..io.checkpoint import CHECKPOINT_NAME, read_checkpoint
+    from ..io.rundir import TRAJECTORY_GSD
     from ..io.trajectory import count_frames, read_frames, trajectory_path
 
     d = Path(run_dir)
@@ -193,7 +194,8 @@ def load_frame(run_dir: str | Path, source: str = "auto", index: int = -1) -> Fr
             return Frame.from_simulation(ck.simulation())
     if traj_frame is not None:
         return traj_frame
-    raise SnapshotError(f"{d}: nothing to draw (no trajectory.gsd/.xyz and no checkpoint.h5)")
+    raise SnapshotError(f"{d}: nothing to draw (no {TRAJECTORY_GSD}/.xyz and no "
+                        f"{CHECKPOINT_NAME})")
 
 
 def save_snapshot(run_dir: str | Path, out: str | Path | None = None, color_by: str = "speed",
@@ -205,7 +207,9 @@ def save_snapshot(run_dir: str | Path, out: str | Path | None = None, color_by: 
 
     frame = load_frame(run_dir, source, index)
     fig = snapshot_figure(frame, color_by)
-    stem = Path(out) if out is not None else Path(run_dir) / "snapshot"
+    from ..io.rundir import SNAPSHOT
+
+    stem = Path(out) if out is not None else Path(run_dir) / SNAPSHOT
     if stem.suffix.lower() in (".png", ".svg", ".pdf"):
         formats = (stem.suffix[1:].lower(),)
         stem = stem.with_suffix("")

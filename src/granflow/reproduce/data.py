@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from ..io import rundir as RD
+
 __all__ = ["Run", "Profile", "load_run", "combine", "coarsen", "FLOWING"]
 
 FLOWING = ("steady", "accelerating", "decelerating", "undetermined", "unknown")
@@ -102,7 +104,7 @@ class Run:
             return Frame(float(z["time"]), int(z["collisions"]), z["pos"], z["vel"], z["spin"],
                          z["radius"], np.zeros(n, dtype=np.int64), float(z["lx"]), math.inf,
                          (0.0, math.inf))
-        if (self.path / "checkpoint.h5").is_file():
+        if (self.path / RD.CHECKPOINT).is_file():
             from ..plots.snapshot import load_frame
 
             return load_frame(self.path)
@@ -144,14 +146,14 @@ def _read_profile(path: Path) -> Profile | None:
 
 def load_run(path: str | Path, case: str, seed: int) -> Run:
     p = Path(path)
-    sp = p / "summary.json"
+    sp = p / RD.SUMMARY
     summary = json.loads(sp.read_text()) if sp.is_file() else {"state": "missing"}
     series = None
     if (p / "series.npz").is_file():
         z = np.load(p / "series.npz")
         series = {k: z[k] for k in z.files}
     _fill_verdict(summary, series)
-    return Run(case, seed, p, summary, _read_profile(p / "profiles.nc"), series)
+    return Run(case, seed, p, summary, _read_profile(p / RD.PROFILES_NC), series)
 
 
 def _fill_verdict(summary: dict[str, Any], series: dict[str, np.ndarray] | None) -> None:

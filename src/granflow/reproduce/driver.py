@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config
+from ..io import rundir as RD
 from ..io.files import check_writable, write_json_atomic, write_text_atomic
 
 __all__ = ["reproduce", "PAPERS", "QUICK_SCALE"]
@@ -115,8 +116,8 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     for c, s, text in runs:
         cfg = Config.from_toml(text)
         d = out / "runs" / C.run_name(c, s)
-        done = (d / "summary.json").is_file() and (d / "config.toml").is_file() \
-            and (d / "config.toml").read_text() == text
+        done = (d / RD.SUMMARY).is_file() and (d / RD.CONFIG).is_file() \
+            and (d / RD.CONFIG).read_text() == text
         if done:
             reused += 1
         else:
@@ -124,7 +125,7 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     chi = C.chi_tasks(scale) if _has_rheology() else []
     for name, kind, value, tr, av in chi:
         d = out / "runs" / name
-        sp = d / "summary.json"
+        sp = d / RD.SUMMARY
         if sp.is_file():
             old = json.loads(sp.read_text())
             if old.get("state") == "ok" and old.get("transient") == tr \
@@ -163,7 +164,7 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
                 raise
     run_seconds = time.perf_counter() - t_run
     all_cpu = 0.0  # worker-seconds of every run of the reproduction, reused ones included
-    for sp in (out / "runs").glob("*/summary.json"):
+    for sp in (out / "runs").glob(f"*/{RD.SUMMARY}"):
         try:
             all_cpu += float(json.loads(sp.read_text()).get("wall_seconds") or 0.0)
         except (OSError, ValueError):

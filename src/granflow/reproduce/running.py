@@ -43,8 +43,10 @@ from typing import Any
 
 import numpy as np
 
-SUMMARY = "summary.json"
-PROFILES = "profiles.nc"
+from ..io import rundir as RD
+
+SUMMARY = RD.SUMMARY
+PROFILES = RD.PROFILES_NC
 SERIES = "series.npz"
 FRAME = "frame.npz"
 
@@ -114,7 +116,7 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
         summary["measurer"] = ("granflow.measure" if backend == "measure"
                                else "granflow.reproduce.profiles")
         cfg = Config.from_toml(config_toml)
-        write_text_atomic(d / "config.toml", config_toml)
+        write_text_atomic(d / RD.CONFIG, config_toml)
         mc, rc = cfg.measure, cfg.run
         cap = int(rc.collisions or 2_000_000)
         avg = min(int(mc.average_collisions or cap), cap)

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..io import rundir as RD
 from ..io.files import check_writable, write_json_atomic, write_text_atomic
 from . import worker as W
 from .spec import Sweep, SweepPoint, config_hash
@@ -57,11 +58,12 @@ log = logging.getLogger("granflow.sweep")
 
 # --------------------------------------------------------------------------- status
 def run_status(run_dir: str | Path) -> str:
-    """``done``, ``failed`` or ``pending``, from the files in a run's directory."""
+    """``done``, ``failed`` or ``pending``, from the files in a run's directory (a run
+    whose ``status.json`` says interrupted is pending, whatever its ``error.txt`` says)."""
     d = Path(run_dir)
     if (d / W.SUMMARY_FILE).is_file():
         return "done"
-    if (d / W.ERROR_FILE).is_file():
+    if (d / W.ERROR_FILE).is_file() and RD.read_status(d).get("state") != "interrupted":
         return "failed"
     return "pending"
 
@@ -395,7 +397,7 @@ def _prepare_dirs(out: Path, points: list[SweepPoint]) -> None:
     run (best effort: a run whose directory cannot be written fails when it runs)."""
     for p in points:
         d = out / p.key
-        cfg = d / "config.toml"
+        cfg = d / RD.CONFIG
         text = p.toml
         with contextlib.suppress(OSError):
             if not cfg.is_file() or cfg.read_text() != text:

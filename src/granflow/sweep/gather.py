@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from ..io.rundir import PROFILES_NC
 from . import worker as W
 from .execute import SWEEP_JSON, SWEEP_NC, _last_line, run_status
 
-PROFILES_FILE = "profiles.nc"
+PROFILES_FILE = PROFILES_NC
 
 
 def load_meta(out: str | Path) -> dict[str, Any]:

@@ -18,9 +18,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-ERROR_FILE = "error.txt"
-SUMMARY_FILE = "summary.json"
-CHECKPOINT_FILE = "checkpoint.h5"
+from ..io.rundir import CHECKPOINT as CHECKPOINT_FILE
+from ..io.rundir import ERROR as ERROR_FILE
+from ..io.rundir import SUMMARY as SUMMARY_FILE  # noqa: F401 - read by execute, gather
 
 
 def run_point(config_toml: str, run_dir: str, fresh: bool = False) -> dict[str, Any]:
@@ -77,6 +77,11 @@ def _run_point(config_toml: str, run_dir: str, fresh: bool) -> dict[str, Any]:
             else:
                 rec.update(status="done", error=None, resumed=True)
         if "status" not in rec:
+            # starting over: whatever an earlier attempt left goes (the run refuses a
+            # directory that holds a run)
+            from ..io.rundir import clear_run
+
+            clear_run(d)
             runner.execute(cfg, d)
             rec.update(status="done", error=None)
     except KeyboardInterrupt as err:  # RunInterrupted too: picklable record, not a failure
@@ -86,7 +91,8 @@ def _run_point(config_toml: str, run_dir: str, fresh: bool) -> dict[str, Any]:
         try:
             from ..io.files import write_text_atomic
 
-            write_text_atomic(d / ERROR_FILE, tb)
+            if not (d / ERROR_FILE).is_file():  # the runner's report (ends with the traceback)
+                write_text_atomic(d / ERROR_FILE, tb)
         except OSError:
             pass
         rec.update(status="failed", error=f"{type(err).__name__}: {err}".strip(),

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ...io.rundir import SUMMARY
 from ..data import FLOWING, Profile, Run, coarsen, combine, group_runs, load_run
 from .cases import CASES, Case, run_name
 
@@ -91,8 +92,8 @@ def _load_chi(d: Path) -> dict[str, Any]:
     import json
 
     out: dict[str, Any] = {"name": d.name, "state": "missing"}
-    if (d / "summary.json").is_file():
-        out.update(json.loads((d / "summary.json").read_text()))
+    if (d / SUMMARY).is_file():
+        out.update(json.loads((d / SUMMARY).read_text()))
     if (d / "chi.npz").is_file():
         z = np.load(d / "chi.npz")
         out["points"] = {k: z[k] for k in z.files}
