@@ -148,7 +148,7 @@ class Progress:
     time. A measurement driving the run also says its ``phase`` (``"probe"``,
     ``"transient"``, ``"averaging"``, ``"writing"``), the share of that phase done
     (``phase_fraction``; None for the transient, whose end is not known in advance) and
-    a ``detail`` for people, e.g. ``"averaging: 40% of 2,000,000 collisions"``.
+    a ``detail`` for people, e.g. ``"averaging: 40.0% of 2,000,000 collisions"``.
     ``compile_seconds``: numba's compilation so far in the simulation (see
     :func:`compile_seconds`)."""
 

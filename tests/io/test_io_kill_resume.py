@@ -45,7 +45,8 @@ sys.argv[0] = "granflow"
 main()
 """
 
-WALL_KEYS = ("wall_seconds", "collisions_per_second", "events_per_second")
+WALL_KEYS = ("wall_seconds", "collisions_per_second", "events_per_second", "startup_seconds",
+             "compile_seconds", "loop_seconds")
 
 
 def _granflow(*args, **kw) -> subprocess.Popen:
@@ -97,6 +98,8 @@ def _compare_dirs(a: Path, b: Path) -> None:
             assert (ca.measure is None) == (cb.measure is None)
             for k, v in (cb.measure or {}).items():
                 np.testing.assert_array_equal(ca.measure[k], v, err_msg=f"measure {k}")
+        elif name == "status.json":  # which process ran it, when: only the state is the run's
+            assert json.loads(pa.read_text())["state"] == json.loads(pb.read_text())["state"]
         elif name.endswith(".json"):
             ja, jb = json.loads(pa.read_text()), json.loads(pb.read_text())
             for k in WALL_KEYS:

@@ -94,6 +94,6 @@ def progress_display(label: str, quiet: bool = False):
 
 
 def progress_text(p: Progress) -> str:
-    """The progress of ``p`` for people: the phase's own (``"averaging: 40% of 2,000,000
+    """The progress of ``p`` for people: the phase's own (``"averaging: 40.0% of 2,000,000
     collisions"``) when a measurement drives the run, else the share done."""
     return p.detail if p.phase and p.detail else f"{100 * p.fraction:5.1f}%"

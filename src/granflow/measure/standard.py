@@ -709,7 +709,8 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
     """Where a :class:`ChuteMeasurement` is, for people: ``phase``, ``phase_fraction`` (the
     share of the phase done; None in the transient, which lasts until the flow is steady)
     and ``detail``, e.g. ``"transient: 2.2 M collisions, t = 812, not yet steady (next
-    check at 2.8 M, gives up at 20.0 M)"`` or ``"averaging: 40% of 2,000,000 collisions"``.
+    check at 2.8 M, gives up at 20.0 M)"`` or ``"averaging: 40.0% of 2,000,000
+    collisions"``.
     ``plan`` is the measurement's plan (its checkpointed ``plan_*`` fields without the
     prefix), ``collisions``/``time`` where the run is."""
     from ..io.rundir import count_text
@@ -746,7 +747,7 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
             fr.append((time - ts) / (float(end_t) - ts))
             goal.append(f"t = {float(end_t) - ts:.4g}")
         f = min(1.0, max(0.0, max(fr))) if fr else None
-        pct = f"{100 * f:.0f}% of " if f is not None else ""
+        pct = f"{100 * f:.1f}% of " if f is not None else ""
         return {"phase": "averaging", "phase_fraction": f,
                 "detail": f"averaging: {pct}{' / '.join(goal) or 'the window'}"}
     return {"phase": phase, "phase_fraction": None, "detail": phase}
