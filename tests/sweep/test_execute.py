@@ -175,12 +175,13 @@ def xr_load(path):
     return xr.load_dataset(path, engine="h5netcdf")
 
 
-class _Crash(Exception):
-    pass
+class _Crash(KeyboardInterrupt):
+    """Cuts a run short as a signal would: an interrupted run is pending (an exception is a
+    failure, which status.json and error.txt record and a sweep does not retry)."""
 
 
 class _CrashAt:
-    """An observer that kills the run (in-process) at a simulated time."""
+    """An observer that cuts the run short (in-process) at a simulated time."""
 
     wants_log = False
 
