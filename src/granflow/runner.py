@@ -275,6 +275,8 @@ def execute(config: Config, out_dir: str | Path | None = None,
     out = check_writable(out_dir)
     with rundir.RunLock(out, "run"):
         found = rundir.holds_run(out)
+        if found == [rundir.CONFIG] and _same_config(out / rundir.CONFIG, config):
+            found = []  # `granflow run DIR/config.toml --out DIR`: no run there yet
         if found and not overwrite:
             raise rundir.RunDirError(rundir.refusal(out, found))
         if found:
@@ -282,6 +284,14 @@ def execute(config: Config, out_dir: str | Path | None = None,
         with rundir.RunRecord(out, "run", config_hash=config_hash(config)) as rec:
             return _execute(config, out, rec.progress(progress), observers, measure,
                             checkpoint, trajectory, handle_signals, rec)
+
+
+def _same_config(path: Path, config: Config) -> bool:
+    """Whether ``path`` is a config file of exactly ``config``."""
+    try:
+        return Config.load(path) == config
+    except (ConfigError, OSError, ValueError):
+        return False
 
 
 def _execute(config: Config, out: Path | None, progress, observers, measure, checkpoint,

@@ -78,8 +78,8 @@ _COMPILE_CLOCK = _install_compile_clock()
 
 def compile_seconds() -> float:
     """Wall seconds this process has spent compiling numba kernels or loading them from
-    the cache (``NUMBA_CACHE_DIR``) so far: ~20-30 s the first time with an empty cache,
-    about a second from a warm one."""
+    the cache (``NUMBA_CACHE_DIR``) so far: tens of seconds the first time with an empty
+    cache (more on a busy machine), a second or so from a warm one."""
     return _COMPILE_CLOCK.now()
 
 

@@ -76,6 +76,22 @@ def test_a_second_run_into_a_finished_run_is_refused(tmp_path):
     assert _files(tmp_path) == before
 
 
+def test_a_directory_holding_only_its_own_config_takes_the_run(tmp_path):
+    """``granflow run DIR/config.toml --out DIR``: the config alone is no run."""
+    d = tmp_path / "case"
+    d.mkdir()
+    (d / "config.toml").write_text(_measured().to_toml())
+    r = _invoke("run", d / "config.toml", "--out", d, "-q")
+    assert r.exit_code == 0, r.output
+    assert RD.read_status(d)["state"] == "complete"
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "config.toml").write_text(_plain(seed=5).to_toml())
+    with pytest.raises(RD.RunDirError, match="holds a config.toml of another configuration"):
+        R.execute(_plain(), other, measure=False)
+    assert Config.load(other / "config.toml").seed == 5
+
+
 def test_overwrite_clears_only_granflows_run_files(tmp_path):
     d = tmp_path / "run"
     R.execute(_plain(output={"trajectory_interval": 0.25}), d, measure=False)

@@ -116,6 +116,9 @@ def holds_run(directory: str | Path) -> list[str]:
 def refusal(directory: str | Path, found: list[str]) -> str:
     """The message of a refused run directory."""
     d = str(directory)
+    if found == [CONFIG]:
+        return (f"output directory {d!r} holds a {CONFIG} of another configuration; "
+                "--overwrite (Python: overwrite=True) replaces it; or choose another --out")
     st = read_status(directory).get("state")
     what = f"a {st} run" if st in STATES else "a run"
     files = ", ".join(found[:4]) + (f" and {len(found) - 4} more" if len(found) > 4 else "")
