@@ -202,33 +202,42 @@ def test_cli_reports_a_failed_run_with_what_to_do_and_no_traceback(tmp_path, mon
 
 
 class _Interrupts:
-    """Sends this process a SIGINT once, as Ctrl-C would."""
+    """Stops the run once as a signal does: ``RunInterrupted`` (what the runner raises on
+    SIGINT/SIGTERM; a real signal here would reach a test worker's main thread, not the
+    run) or a bare ``KeyboardInterrupt`` (a second Ctrl-C)."""
 
     wants_log = False
 
-    def __init__(self) -> None:
+    def __init__(self, signal_name: str | None) -> None:
         self.trigger = Periodic(0.7)
+        self.signal_name = signal_name
         self.sent = False
 
     def fire(self, sim) -> None:
         if not self.sent:
             self.sent = True
-            os.kill(os.getpid(), signal.SIGINT)
+            if self.signal_name is None:
+                raise KeyboardInterrupt
+            raise R.RunInterrupted(self.signal_name, None, sim.state.time, sim.collisions)
 
 
-def test_an_interrupted_run_reads_interrupted_and_resumes(tmp_path):
+@pytest.mark.parametrize("signal_name", ["SIGTERM", None])
+def test_an_interrupted_run_reads_interrupted_and_resumes(tmp_path, signal_name):
     cfg = Config(run={"collisions": 30_000}, output={"checkpoint_time": 0.5})
-    with pytest.raises(R.RunInterrupted):
-        R.execute(cfg, tmp_path, measure=False, observers=[_Interrupts()])
+    with pytest.raises(KeyboardInterrupt):
+        R.execute(cfg, tmp_path, measure=False, observers=[_Interrupts(signal_name)])
     st = RD.read_status(tmp_path)
-    assert st["state"] == "interrupted" and st["signal"] == "SIGINT"
+    assert st["state"] == "interrupted" and st.get("signal") == signal_name
     text = (tmp_path / "error.txt").read_text()
-    assert text.startswith("granflow run interrupted: RunInterrupted: interrupted by SIGINT")
+    assert text.startswith("granflow run interrupted: ")
     assert f"continue from the last checkpoint with `granflow resume {tmp_path}`" in text
     info = run_info(tmp_path)
-    assert info["status"].startswith("interrupted (SIGINT") and "granflow resume" in info["status"]
+    assert info["status"].startswith(f"interrupted ({signal_name or 'interrupted'}")
+    assert "granflow resume" in info["status"]
     assert run_status(tmp_path) == "pending"  # a sweep runs it again; it did not fail
-    R.resume(tmp_path, observers=[_Interrupts()], measure=False, handle_signals=False)
+    again = _Interrupts(signal_name)
+    again.sent = True  # the same observer, which has done its work
+    R.resume(tmp_path, observers=[again], measure=False)
     assert RD.read_status(tmp_path)["state"] == "complete"
     assert not (tmp_path / "error.txt").exists() and run_status(tmp_path) == "done"
 
