@@ -5,8 +5,8 @@ Python and from a sweep worker.
 >>> from granflow import Config
 >>> out = tempfile.mkdtemp()
 >>> s = execute(Config(run={"collisions": 2000}), out, measure=False)
->>> s["collisions"], sorted(p.name for p in __import__("pathlib").Path(out).glob("*.*"))[:2]
-(2000, ['checkpoint.h5', 'config.toml'])
+>>> s["collisions"], sorted(p.name for p in __import__("pathlib").Path(out).glob("[!.]*"))
+(2000, ['checkpoint.h5', 'config.toml', 'status.json', 'summary.json'])
 
 A run directory (its layout: :mod:`granflow.io.rundir`) holds ``config.toml`` (the resolved
 config), ``status.json`` (running, interrupted, failed or complete), ``summary.json``, the
