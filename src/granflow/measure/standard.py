@@ -403,8 +403,12 @@ class ChuteMeasurement:
                 self._schedule_check()
         if self.phase == "averaging":
             run_to(sim, self._plan["end_c"], self._plan["end_t"], progress=wrap)
-            # however few collisions were asked for, average over a few samples at least
-            t0 = self._plan.get("avg_t0", self._plan["t0"])
+            # however few collisions were asked for, average over a few samples at least,
+            # counted from when sampling began: the averaging's start, or the end of the
+            # auto interval's probe if that came later (a probe of a free fall can take
+            # most of a short run's time)
+            t0 = max(self._plan.get("avg_t0", self._plan["t0"]),
+                     self._plan.get("interval_phase", -math.inf))
             t_min = t0 + 4 * self.interval
             if sim.state.time < t_min:
                 # but not at any cost: in a jammed flow time barely moves and t_min would
