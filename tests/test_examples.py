@@ -11,9 +11,12 @@ from pathlib import Path
 
 import pytest
 from conftest import scaled
+from typer.testing import CliRunner
 
 from granflow import Config
+from granflow.cli import app
 from granflow.io.rundir import run_state
+from granflow.measure.steady import verdict_note
 from granflow.runner import execute
 from granflow.sweep import Sweep
 
@@ -83,8 +86,13 @@ def test_the_quick_sweep_point_that_lost_its_samples_completes(tmp_path):
     cfg = point.config.updated(output={"checkpoint": False, "figures": False})
     summary = execute(cfg, tmp_path / "run")
     _check_run(tmp_path / "run", summary)
-    nc = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert nc["collisions"] >= 20_000
+    on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert on_disk["collisions"] >= 20_000
+    # granflow info says what the run's verdict means
+    shown = CliRunner().invoke(app, ["info", str(tmp_path / "run")])
+    assert shown.exit_code == 0, shown.output
+    note = verdict_note(on_disk["steady_state"])
+    assert note and " ".join(note.split()[:6]) in " ".join(shown.output.split())
 
 
 @pytest.mark.slow

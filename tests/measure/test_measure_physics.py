@@ -254,3 +254,20 @@ def test_chute_verdicts_steady_at_25_and_accelerating_at_30_degrees():
         assert not s["transient_detected"], seed
         assert s["steady_state"] == "accelerating", seed
         assert s["steady_drift"] > 0.3, (seed, s["steady_drift"])
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_developing_flow_averaged_from_the_start_is_not_called_steady(seed):
+    """The tutorial's window: the base case from 200,000 collisions on, 600,000 more with
+    until_steady = false. The flow is still developing (it becomes steady near <u> = 68
+    sqrt(gR)); its mean velocity grows by half or more over the window, and the verdict must
+    say so: MSER finds no end of the transient, so the whole window is judged."""
+    cfg = Config(seed=seed, run={"collisions": 600_000}, measure={"until_steady": False})
+    sim = Simulation(cfg)
+    sim.run(collisions=200_000)
+    meas = attach_standard(sim, cfg).run()
+    u = meas.series.u
+    k = len(u) // 10
+    assert u[-k:].mean() > 1.5 * u[:k].mean()  # what the data show, independent of the test
+    s = meas.summary()
+    assert s["steady_state"] == "accelerating", (s["steady_trend"], s["steady_trend_err"])

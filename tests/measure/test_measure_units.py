@@ -173,6 +173,33 @@ def test_trend_and_verdicts():
     assert full.transient_over and 40 < full.truncation_time < 250
 
 
+def test_a_ramp_with_no_end_of_transient_is_judged_on_the_whole_window():
+    """A series that keeps rising (MSER's minimum in its second half) is accelerating,
+    however flat its last few samples look: the tutorial's developing flow (<u> 6.3 ->
+    13.2) was called steady on the 15 % after MSER's minimum."""
+    rng = np.random.default_rng(7)
+    t = np.arange(4000) * 0.05
+    x = 6.0 + 0.5 * t + 3.0 * _ar1(len(t), 0.995, rng)
+    assert not mser(x)[1]
+    det = SteadyState().compute(t, {"u": x}, truncate=True)
+    assert not det.transient_over
+    assert det.verdict == "accelerating"
+    assert det.trends["u"].n == len(t)
+
+
+def test_every_verdict_says_what_it_means_and_what_to_change():
+    from granflow.measure.steady import VERDICT_NOTES
+
+    rng = np.random.default_rng(4)
+    t = np.arange(20000) * 0.05
+    noise = 0.3 * _ar1(len(t), 0.95, rng)
+    seen = {SteadyState().compute(t, {"u": 5.0 + a * t + noise}, truncate=False).verdict
+            for a in (-0.01, 0.0, 0.01)}
+    seen.add(SteadyState().compute(t[:50], {"u": noise[:50]}).verdict)
+    assert seen == set(VERDICT_NOTES)
+    assert "L = 10.5 R" in VERDICT_NOTES["decelerating"]
+
+
 # --------------------------------------------------------------------------- profiles
 def test_depth_profile_of_fixed_disks():
     grid = StripGrid(0.0, 0.25, 10.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 import time
 import tomllib
 from pathlib import Path
@@ -14,6 +15,7 @@ import typer
 
 from ..io import rundir as RD
 from ..io.checkpoint import CHECKPOINT_NAME, CheckpointError, checkpoint_info
+from ..measure.steady import verdict_note
 from . import app
 from .common import fail, load_config, progress_display, run_failed
 
@@ -175,6 +177,7 @@ def run_info(directory: Path) -> dict[str, Any]:
     info["status"] = _status(d, rs, ck, summary, cfg, complete)
     if summary is not None and "steady_state" in summary:
         info["steady_state"] = summary["steady_state"]
+        info["steady_state_note"] = verdict_note(str(summary["steady_state"]))
     tp = trajectory_path(d)
     if tp is not None:
         try:
@@ -332,6 +335,10 @@ def _format_info(info: dict[str, Any]) -> str:
                      f"wall {ck['wall_seconds']:.1f} s")
     if "steady_state" in info:
         lines.append(f"steady      {info['steady_state']}")
+        note = info.get("steady_state_note")
+        if note:
+            lines.extend(textwrap.wrap(note, 88, initial_indent=" " * 12,
+                                       subsequent_indent=" " * 12))
     t = info.get("trajectory")
     if t:
         span = (f", t = {t['time'][0]:.4g} .. {t['time'][1]:.4g}" if "time" in t else "")

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import textwrap
 import time as _time
 from pathlib import Path
 
 import typer
 
 from ..io.rundir import ERROR, RunDirError
+from ..measure.steady import verdict_note
 from ..runner import execute
 from . import app
 from .common import fail, load_config, progress_display, run_failed
@@ -70,5 +72,8 @@ def _print_summary(s: dict, out: Path) -> None:
             v = s[key]
             lines.append(f"  {label:<20} {v:.3f}" if isinstance(v, float) else
                          f"  {label:<20} {v}")
+            if key == "steady_state" and verdict_note(str(v)):
+                lines.extend(textwrap.wrap(verdict_note(str(v)), 88,
+                                           initial_indent=" " * 23, subsequent_indent=" " * 23))
     lines.append(f"  files in {out}/")
     typer.echo("\n".join(lines))

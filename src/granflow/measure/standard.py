@@ -479,7 +479,8 @@ class ChuteMeasurement:
     # -- results ---------------------------------------------------------------------
     def steady_state(self) -> SteadyState:
         """The verdict: the trend test over the averaging window (or, with
-        ``until_steady = false``, over the run after MSER's truncation)."""
+        ``until_steady = false``, over the run after MSER's truncation if MSER found
+        the end of the transient in its first half, else over the whole run)."""
         start = self.series.marks.get("averaging", 0)
         det = SteadyState(tolerance=self.config.measure.steady_tolerance)
         return self._detect(det, start, not self.config.measure.until_steady)

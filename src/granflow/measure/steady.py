@@ -57,7 +57,38 @@ from numba import njit
 
 from .errors import BlockAverage, NotComputedError
 
-__all__ = ["FlowSeries", "SteadyState", "Trend", "mser", "trend"]
+__all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend",
+           "verdict_note"]
+
+#: What each verdict of :class:`SteadyState` means for the averages of a run, and what a
+#: user can change; ``granflow run`` and ``granflow info`` print it beside the verdict.
+VERDICT_NOTES: dict[str, str] = {
+    "steady": "no trend in the mean velocity or the kinetic energy over the averaging "
+              "window: the averages are those of a steady flow",
+    "accelerating": "the flow was still speeding up over the averaging window, so the "
+                    "averages are of a developing flow: wait for the steady state "
+                    "(measure.until_steady = true, a larger measure.max_transient_collisions) "
+                    "or, if it never comes, the angle is above the range of steady flow for "
+                    "this floor (the paper's 40 deg runs accelerate)",
+    "decelerating": "the flow was slowing down over the averaging window: it may be "
+                    "settling towards a steady state (run longer) or stopping; a bed whose "
+                    "bottom layer crystallizes into rows that span the period exactly (Type "
+                    "B at L = 10 R: five disks per row) slows and jams, a period that is not a "
+                    "whole number of diameters (L = 10.5 R) keeps it flowing; below some "
+                    "angle every flow stops (the paper's 20 deg runs decelerate)",
+    "undetermined": "too few samples, or too short a window, to judge a trend: run longer "
+                    "(run.collisions / measure.average_collisions)",
+}
+
+
+def verdict_note(verdict: str) -> str:
+    """The meaning of a steady-state ``verdict`` (:data:`VERDICT_NOTES`; ``""`` for an
+    unknown one).
+
+    >>> verdict_note("undetermined").startswith("too few samples")
+    True
+    """
+    return VERDICT_NOTES.get(verdict, "")
 
 
 def mser(x, batch: int = 5, max_fraction: float = 0.5) -> tuple[int, bool]:
@@ -242,7 +273,8 @@ class SteadyState:
 
     ``truncate=True`` (the end of the transient): MSER-5 on every series, the truncation
     is the latest of them, and :attr:`transient_over` requires every series' MSER minimum
-    in the first half and no relevant trend after the truncation. ``truncate=False`` (an
+    in the first half and no relevant trend after the truncation (where MSER finds no end
+    in the first half, the trends are those of the whole series). ``truncate=False`` (an
     averaging window): the trend of the whole window. :attr:`verdict` describes the
     ``primary`` series ('steady', 'accelerating', 'decelerating' or 'undetermined')."""
 
@@ -274,7 +306,12 @@ class SteadyState:
         self._d = d
         self._mser_ok = ok and self._n >= self.min_samples
         self._t = t
-        self._trends = {k: trend(t[d:], np.asarray(x)[d:], scales.get(k, 0.0))
+        # the trends are judged after the truncation only where MSER found the transient's
+        # end in the first half; past it, MSER says the series is still drifting, and what
+        # follows its minimum can be a short tail whose trend is lost in its noise (a flow
+        # whose <u> doubled was called steady on its last 15 %): judge the whole window
+        w = d if self._mser_ok or not truncate else 0
+        self._trends = {k: trend(t[w:], np.asarray(x)[w:], scales.get(k, 0.0))
                         for k, x in series.items()}
         self._done = True
         return self
