@@ -16,9 +16,10 @@ from granflow import Config, Periodic, Simulation
 settings.register_profile("ci", derandomize=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
-#: Scale factor for long physics runs marked ``slow``: CI sets GRANFLOW_SLOW_SCALE < 1 to run
-#: them in a bounded form; a developer may set it > 1 for tighter statistics.
-SLOW_SCALE = float(os.environ.get("GRANFLOW_SLOW_SCALE", "1.0"))
+#: Scale factor for long physics runs marked ``slow``: bounded by default (0.25, as CI runs
+#: them, a few minutes on 2 cores); ``GRANFLOW_SLOW_SCALE=1`` runs them at full scale (about
+#: a quarter of an hour more), > 1 for tighter statistics.
+SLOW_SCALE = float(os.environ.get("GRANFLOW_SLOW_SCALE", "0.25"))
 
 
 class Bomb:
