@@ -69,6 +69,7 @@ nav:
       - Simulation and state: api/simulation.md
       - Configuration: api/config.md
       - Running: api/runner.md
+      - Errors: api/errors.md
       - Measurements: api/measure.md
       - Files (io): api/io.md
       - Collisions and geometry: api/physics.md

@@ -10,18 +10,22 @@ computer simulations", J. Appl. Mech. 52, 172. Units: R, m, sqrt(gR), sqrt(R/g).
 1000
 """
 
-from .config import Config, ConfigError
-from .simulation import EveryCollisions, Periodic, Progress, Simulation, SimulationError
+from . import errors
+from .config import Config
+from .errors import ConfigError, GranflowError, SimulationError
+from .simulation import EveryCollisions, Periodic, Progress, Simulation
 from .state import State
 
 __all__ = [
     "Config",
     "ConfigError",
     "EveryCollisions",
+    "GranflowError",
     "Periodic",
     "Progress",
     "Simulation",
     "SimulationError",
     "State",
+    "errors",
 ]
 __version__ = "0.1.0"

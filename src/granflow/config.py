@@ -35,10 +35,7 @@ from pydantic import (
     model_validator,
 )
 
-
-class ConfigError(ValueError):
-    """A configuration value is not allowed. The message names every bad field."""
-
+from .errors import ConfigError
 
 #: How a file says "no value" for a field whose default is a value (TOML has no null):
 #: ``collisions = "none"`` in ``[run]`` means no collision limit.

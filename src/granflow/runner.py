@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import Config, ConfigError
+from .errors import RunInterrupted
 from .io import rundir
 from .io.checkpoint import (
     CHECKPOINT_NAME,
@@ -44,27 +45,6 @@ from .io.files import check_writable, write_json_atomic, write_text_atomic
 from .simulation import Progress, Simulation
 
 __all__ = ["RunInterrupted", "execute", "resume", "run_to"]
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """SIGINT/SIGTERM stopped the run at a clean point; the last checkpoint was written to
-    :attr:`checkpoint` (None if checkpointing is off)."""
-
-    def __init__(self, signal_name: str, checkpoint: Path | None, time: float,
-                 collisions: int) -> None:
-        super().__init__(signal_name)
-        self.signal_name = signal_name
-        self.checkpoint = checkpoint
-        self.time = time
-        self.collisions = collisions
-
-    def __str__(self) -> str:
-        msg = (f"interrupted by {self.signal_name} at t = {self.time:.6g} "
-               f"({self.collisions:,d} collisions)")
-        if self.checkpoint is not None:
-            msg += (f"; checkpoint written to {self.checkpoint}; continue with "
-                    f"`granflow resume {self.checkpoint.parent}`")
-        return msg
 
 
 # --------------------------------------------------------------------------- driving

@@ -22,12 +22,9 @@ from . import boundaries
 from .config import Config
 from .engine import core
 from .engine import loop as L
+from .errors import SimulationError
 from .initial import gravity_vector, perturbed_lattice
 from .state import State
-
-
-class SimulationError(RuntimeError):
-    """The run cannot go on (an invariant was violated, or time stopped advancing)."""
 
 
 class _CompileClock:

@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from .engine import loop as L
+from .errors import NotComputedError
 
 __all__ = [
     "Blocks",
@@ -66,11 +67,6 @@ __all__ = [
     "jackknife",
     "maxwellian_component_pdf",
 ]
-
-
-class NotComputedError(AttributeError):
-    """A result was read before any data was accumulated (like freud's
-    "cannot be accessed until compute is called")."""
 
 
 # --------------------------------------------------------------------------- reference pdfs

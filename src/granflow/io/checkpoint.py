@@ -89,6 +89,7 @@ import numpy as np
 
 from ..config import Config, ConfigError
 from ..engine import core
+from ..errors import CheckpointError
 from ..simulation import EveryCollisions, Periodic, Simulation
 from .rundir import CHECKPOINT
 
@@ -112,11 +113,6 @@ OPTIONAL_STATE = ("tag",)
 SIM_ATTRS = ("_jam_mark",)
 #: Config sections that do not change the trajectory, left out of :func:`config_hash`.
 UNHASHED_SECTIONS = ("output",)
-
-
-class CheckpointError(OSError):
-    """A checkpoint cannot be read, does not fit the run, or cannot be written. The
-    message names the file and the problem."""
 
 
 # --------------------------------------------------------------------------- helpers

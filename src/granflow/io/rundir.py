@@ -44,6 +44,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..errors import RunDirError
 from .files import write_json_atomic, write_text_atomic
 
 # --------------------------------------------------------------------------- names
@@ -98,11 +99,6 @@ def trajectory_name(fmt: str) -> str:
     if name not in TRAJECTORIES:
         raise ValueError(f"output.trajectory_format = {fmt!r}: choose gsd or xyz")
     return name
-
-
-class RunDirError(OSError):
-    """The directory cannot take this run: it holds another run, or another process is
-    running into it. The message names the directory and what it holds."""
 
 
 # --------------------------------------------------------------------------- holding, clearing

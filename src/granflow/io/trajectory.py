@@ -59,15 +59,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import TrajectoryError
 from ..simulation import Periodic, Simulation
 from .rundir import TRAJECTORIES
 
 XYZ_PROPERTIES = "species:S:1:pos:R:2:velo:R:2:radius:R:1:omega:R:1"
 SPIN_CHUNK = "particles/Angular Velocity"
-
-
-class TrajectoryError(OSError):
-    """A trajectory file cannot be read or written; the message names the file."""
 
 
 def _normal_mode(path: str | Path) -> None:

@@ -25,18 +25,18 @@ properties that raise :class:`NotComputedError` before any data; attached to a
 the state.
 """
 
-from .errors import (
+from .profiles import PROFILE_FIELDS, DepthProfile
+from .standard import DATASET_FIELDS, ChuteMeasurement, attach_standard
+from .steady import FlowSeries, SteadyState, Trend, mser, trend
+from .stress import STRESS_FIELDS, StressProfile
+from .strips import StripGrid, circle_strip_area, disk_strip_areas
+from .uncertainty import (
     BlockAccumulator,
     BlockAverage,
     NotComputedError,
     blocking_error,
     delta_error,
 )
-from .profiles import PROFILE_FIELDS, DepthProfile
-from .standard import DATASET_FIELDS, ChuteMeasurement, attach_standard
-from .steady import FlowSeries, SteadyState, Trend, mser, trend
-from .stress import STRESS_FIELDS, StressProfile
-from .strips import StripGrid, circle_strip_area, disk_strip_areas
 
 __all__ = [
     "DATASET_FIELDS",

@@ -32,7 +32,7 @@ Per strip ``[a, b)`` of width ``w`` (default ``measure.strip_width``) and sample
 * ``chi = P / T`` (paper eq. 1, Fig. 4).
 
 Every profile ``name`` has ``name_err``: its standard error from blocking the time series
-(:mod:`granflow.measure.errors`, Flyvbjerg & Petersen 1989), with the delta method for the
+(:mod:`granflow.measure.uncertainty`, Flyvbjerg & Petersen 1989), with the delta method for the
 ratios. Also per sample: the **slip velocity**, the mass-weighted mean ``u`` of the disks
 whose centres are within 2 R of a wall (the layer touching it), relative to the wall.
 
@@ -56,8 +56,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from .errors import BlockAccumulator, NotComputedError
+from ..errors import NotComputedError
 from .strips import StripGrid, _disk_strips, _index, _scratch_len
+from .uncertainty import BlockAccumulator
 
 _COMPILED_DEPS = "8b92db9425005a31"  # numba cache key: tests/cache_keys.py
 

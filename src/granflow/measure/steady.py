@@ -16,7 +16,7 @@ kinetic energy (:class:`FlowSeries` records them at every sample):
   least-squares slope ``b`` of the series against time, with its standard error
   ``sqrt(g s_r^2 / sum (t - tbar)^2)`` where ``s_r^2`` is the residual variance and ``g``
   the statistical inefficiency of the residuals from blocking
-  (:mod:`granflow.measure.errors`, Flyvbjerg & Petersen 1989, floored at the AR(1)
+  (:mod:`granflow.measure.uncertainty`, Flyvbjerg & Petersen 1989, floored at the AR(1)
   estimates of every blocking level), i.e. the ordinary
   regression error with the effective number of independent samples. Like every error
   estimate from one run, it is reliable when the window spans many correlation times
@@ -55,7 +55,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from .errors import BlockAverage, NotComputedError
+from ..errors import NotComputedError
+from .uncertainty import BlockAverage
 
 __all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend",
            "verdict_note"]

@@ -67,11 +67,12 @@ import numpy as np
 from numba import njit
 
 from ..engine import loop as L
-from .errors import BlockAccumulator, NotComputedError
+from ..errors import NotComputedError
 from .profiles import _duplicate, _max_height, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
+from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "5868f38b43d75cb0"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "a517ca8254e9a5a6"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 

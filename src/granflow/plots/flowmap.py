@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import FlowmapError
+
 VERDICTS = ("steady", "accelerating", "decelerating", "arrested", "unknown")
 NO_DATA = "no data"
 VERDICT_COLORS = {
@@ -47,10 +49,6 @@ REPLICATE_DIMS = ("seed",)
 JAM_ERROR = "the flow jammed"
 _UNITS = {"system.angle": "deg", "system.length": "R", "system.height": "R",
           "walls.bottom.velocity": "sqrt(gR)", "engine.v_min": "sqrt(gR)"}
-
-
-class FlowmapError(ValueError):
-    """The sweep cannot be mapped as asked (unknown axis, axes left unfixed, ...)."""
 
 
 # --------------------------------------------------------------------------- data

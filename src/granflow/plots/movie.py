@@ -12,12 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import MovieError
 from ..io.trajectory import Frame, count_frames, read_frames
-from .snapshot import COLOR_BY, SnapshotError, color_norm, disk_values, draw_frame
-
-
-class MovieError(SnapshotError):
-    """The movie cannot be made (no frames, unknown format, no ffmpeg for MP4)."""
+from .snapshot import COLOR_BY, color_norm, disk_values, draw_frame
 
 
 def ffmpeg_executable() -> str | None:

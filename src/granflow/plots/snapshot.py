@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SnapshotError
 from ..io.trajectory import Frame
 
 #: What a disk can be coloured by: label, colormap, whether the scale is symmetric about 0.
@@ -29,10 +30,6 @@ COLOR_BY = {
     "v": (r"$v/\sqrt{gR}$", "coolwarm", True),
     "species": ("species", "tab10", False),
 }
-
-
-class SnapshotError(ValueError):
-    """Nothing to draw (no trajectory or checkpoint), or a bad option."""
 
 
 def disk_values(frame: Frame, color_by: str) -> np.ndarray:

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..errors import SweepTerminated
 from ..io import rundir as RD
 from ..io.files import check_writable, write_json_atomic, write_text_atomic
 from . import worker as W
@@ -313,11 +314,6 @@ def _environ(**env: str) -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-
-
-class SweepTerminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP stopped the sweep (handled like Ctrl-C: the workers are stopped,
-    the runs they had are pending, with a last checkpoint where the runner writes one)."""
 
 
 @contextlib.contextmanager

@@ -51,6 +51,7 @@ import tomli_w
 from pydantic import BaseModel
 
 from ..config import Config, ConfigError
+from ..errors import SweepError
 
 #: Hex digits of the sha256 kept in a run's directory name.
 HASH_LENGTH = 16
@@ -58,11 +59,6 @@ HASH_LENGTH = 16
 _RANGE_KEYS = {"start", "stop", "num", "step"}
 _TABLE_KEYS = _RANGE_KEYS | {"values", "name"}
 _TOP_KEYS = {"name", "description", "base", "axes"}
-
-
-class SweepError(ConfigError):
-    """The sweep file or one of its points is not valid. The message names every bad axis
-    (field and value) or point."""
 
 
 # --------------------------------------------------------------------------- hashing

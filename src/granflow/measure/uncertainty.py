@@ -55,6 +55,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.stats import chi2
 
+from ..errors import NotComputedError
+
 __all__ = [
     "AR1_MIN_BLOCKS",
     "BlockAccumulator",
@@ -65,10 +67,6 @@ __all__ = [
     "blocking_levels",
     "delta_error",
 ]
-
-
-class NotComputedError(RuntimeError):
-    """A result was read before any data was accumulated."""
 
 
 def blocking_levels(x: np.ndarray, min_blocks: int = 4):
