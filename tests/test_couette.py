@@ -16,8 +16,8 @@ import pytest
 from granflow import Config, Simulation
 from granflow.config import ConfigError
 from granflow.engine import loop as L
-from granflow.rheology import EnergyBalance, StressProfile, chi_points, run_couette
-from granflow.statistics import NotComputedError
+from granflow.measure.rheology import EnergyBalance, ShearProfile, chi_points, run_couette
+from granflow.measure.statistics import NotComputedError
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -103,7 +103,7 @@ def test_wall_work_is_wall_velocity_times_tangential_impulse():
 
 # --------------------------------------------------------------------------- steady flow
 @pytest.fixture(scope="module")
-def steady_typeA() -> StressProfile:
+def steady_typeA() -> ShearProfile:
     cfg = Config.load(EXAMPLES / "couette" / "typeA.toml")
     return run_couette(cfg, transient=30_000, collisions=120_000, strip_width=2.0)
 
@@ -116,9 +116,9 @@ def test_shear_stress_is_uniform_across_the_gap(steady_typeA):
     z = dev / err
     assert np.max(np.abs(z)) < 4.0 and np.mean(z**2) < 3.0
     # the check can fail: the kinetic or the collisional part alone is far from uniform
-    d, e = p.deviation("yx", "kinetic")
+    d, e = p.deviation("xy", "kinetic")
     assert np.max(np.abs(d / e)) > 6.0
-    d, e = p.deviation("yx", "collisional")
+    d, e = p.deviation("xy", "collisional")
     assert np.mean((d / e) ** 2) > 2.0 * max(np.mean(z**2), 1.0)
     # the normal stress is uniform too
     dev, err = p.normal_stress_deviation
@@ -167,11 +167,11 @@ def test_chi_points_from_the_gap(steady_typeA):
 
 def test_profile_raises_before_data():
     sim = Simulation(couette_config())
-    prof = sim.attach(StressProfile(strip_width=2.0, sample_interval=1.0))
+    prof = sim.attach(ShearProfile(strip_width=2.0, sample_interval=1.0))
     with pytest.raises(NotComputedError):
         prof.shear_stress  # noqa: B018
     with pytest.raises(ValueError, match="extent"):
-        Simulation(Config()).attach(StressProfile())
+        Simulation(Config()).attach(ShearProfile())
 
 
 # --------------------------------------------------------------------------- examples
@@ -202,14 +202,14 @@ def test_granflow_run_typeA(tmp_path):
 
 
 def test_stress_agrees_with_the_measurement_package():
-    """granflow.measure's StressProfile (line kernel) measures the same tensor: its
-    ``sigma_xy`` (x momentum flux along y) is Pi_yx = -tau here, ``sigma_yy`` is Pi_yy."""
+    """granflow.measure's StressProfile (line kernel) measures the same tensor, in the one
+    convention of both: every component of ``sigma_ab`` agrees (``sigma_xy = -tau``)."""
     measure = pytest.importorskip("granflow.measure")
     from granflow import Periodic
 
     sim = Simulation(couette_config())
     sim.run(collisions=10000)
-    mine = sim.attach(StressProfile(strip_width=2.0, sample_interval=0.1))
+    mine = sim.attach(ShearProfile(strip_width=2.0, sample_interval=0.1))
     theirs = sim.attach(measure.StressProfile.for_simulation(sim, interval=0.1, strip_width=2.0,
                                                              kernel="line"), Periodic(0.1))
     sim.run(collisions=40000)
@@ -219,3 +219,8 @@ def test_stress_agrees_with_the_measurement_package():
                                atol=float(np.max(mine.shear_stress_error)))
     np.testing.assert_allclose(theirs.profile("sigma_yy"), mine.normal_stress, rtol=0.005,
                                atol=float(np.max(mine.normal_stress_error)))
+    for a, b in ((0, 0), (0, 1), (1, 0), (1, 1)):
+        name = "sigma_" + "xy"[a] + "xy"[b]
+        np.testing.assert_allclose(theirs.profile(name), mine.stress[:, a, b], rtol=0.005,
+                                   atol=float(np.max(mine.stress_error[:, a, b])),
+                                   err_msg=name)

@@ -1,6 +1,7 @@
-"""The observers of granflow.statistics and granflow.rheology survive a checkpoint: a run
-saved mid-way and resumed from the file (fresh observers, ``restore_observers``) ends with
-exactly the results of the run that went on (and of a run that was never interrupted)."""
+"""The observers of granflow.measure.statistics and granflow.measure.rheology survive a
+checkpoint: a run saved mid-way and resumed from the file (fresh observers,
+``restore_observers``) ends with exactly the results of the run that went on (and of a run
+that was never interrupted)."""
 
 from __future__ import annotations
 
@@ -14,15 +15,15 @@ from conftest import Bomb
 from granflow import Config, Simulation
 from granflow import runner as R
 from granflow.io.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
-from granflow.rheology import (
+from granflow.measure.rheology import (
     EnergyBalance,
+    ShearProfile,
     SimpleShear,
-    StressProfile,
     couette_config,
     shear_state,
     simple_shear_config,
 )
-from granflow.statistics import Blocks, CollisionStatistics, NotComputedError
+from granflow.measure.statistics import Blocks, CollisionStatistics, NotComputedError
 
 TRANSIENT, MIDDLE, END = 2_000, 6_000, 12_000
 
@@ -60,7 +61,7 @@ def _collision_statistics(o: CollisionStatistics) -> dict:
     return out
 
 
-def _stress_profile(o: StressProfile) -> dict:
+def _stress_profile(o: ShearProfile) -> dict:
     names = ["y", "edges", "n_samples", "duration", "nu", "nu_error", "u", "u_error", "v",
              "temperature", "temperature_error", "spin", "stress", "stress_error",
              "kinetic_stress", "collisional_stress", "shear_stress", "shear_stress_error",
@@ -87,7 +88,7 @@ def _energy_balance(o: EnergyBalance) -> dict:
     return d
 
 
-RESULTS = {CollisionStatistics: _collision_statistics, StressProfile: _stress_profile,
+RESULTS = {CollisionStatistics: _collision_statistics, ShearProfile: _stress_profile,
            SimpleShear: _simple_shear, EnergyBalance: _energy_balance}
 
 
@@ -157,10 +158,10 @@ CASES = {
     "statistics-couette-no-samples": (_couette, lambda: CollisionStatistics(
         sample_interval=None, include="walls")),
     "simple-shear": (_shear, lambda: SimpleShear(sample_interval=0.05, max_blocks=4)),
-    "stress-profile-couette": (_couette, lambda: StressProfile(strip_width=2.0,
+    "stress-profile-couette": (_couette, lambda: ShearProfile(strip_width=2.0,
                                                                sample_interval=0.1,
                                                                max_blocks=4)),
-    "stress-profile-shear": (_shear, lambda: StressProfile(strip_width=2.0,
+    "stress-profile-shear": (_shear, lambda: ShearProfile(strip_width=2.0,
                                                            sample_interval=0.05,
                                                            max_blocks=4)),
     "energy-balance-shear": (_shear, EnergyBalance),
@@ -188,8 +189,8 @@ def test_state_goes_through_the_file_exactly(tmp_path):
     class and occurrence) end equal to the originals."""
     make = [lambda: CollisionStatistics(strips=4, sample_interval=0.05, max_blocks=4),
             lambda: SimpleShear(sample_interval=0.05, max_blocks=4),
-            lambda: StressProfile(strip_width=2.0, sample_interval=0.07),
-            lambda: StressProfile(strip_width=4.0, sample_interval=0.05, max_blocks=4),
+            lambda: ShearProfile(strip_width=2.0, sample_interval=0.07),
+            lambda: ShearProfile(strip_width=4.0, sample_interval=0.05, max_blocks=4),
             EnergyBalance]
     sim = _start(_shear())
     R.run_to(sim, collisions=TRANSIENT)
@@ -229,7 +230,7 @@ def test_crash_and_resume_equals_the_uninterrupted_run(tmp_path, geometry):
 
     def observers():
         out = [CollisionStatistics(strips=4, sample_interval=0.1, max_blocks=4),
-               StressProfile(strip_width=2.0, sample_interval=0.1, max_blocks=4),
+               ShearProfile(strip_width=2.0, sample_interval=0.1, max_blocks=4),
                EnergyBalance()]
         if geometry == "shear":
             out.append(SimpleShear(sample_interval=0.1, max_blocks=4))
@@ -282,11 +283,11 @@ def test_blocks_state_is_flat_and_exact():
 
 def test_restoring_into_another_profile_is_refused(tmp_path):
     sim = _start(_couette())
-    sim.attach(StressProfile(strip_width=2.0, sample_interval=0.1))
+    sim.attach(ShearProfile(strip_width=2.0, sample_interval=0.1))
     R.run_to(sim, collisions=3_000)
     path = save_checkpoint(tmp_path / "c.h5", sim)
     with pytest.raises(ValueError, match="other strips"):
-        load_checkpoint(path, observers=[StressProfile(strip_width=4.0, sample_interval=0.1)])
+        load_checkpoint(path, observers=[ShearProfile(strip_width=4.0, sample_interval=0.1)])
     sim = _start(_couette())
     sim.attach(CollisionStatistics(strips=5))
     R.run_to(sim, collisions=3_000)
@@ -295,3 +296,30 @@ def test_restoring_into_another_profile_is_refused(tmp_path):
         load_checkpoint(path, observers=[CollisionStatistics(strips=3)])
     with pytest.raises(RuntimeError, match="not attached"):
         SimpleShear().state_dict()  # never attached: nothing to save
+
+
+@pytest.mark.parametrize("make", [lambda: ShearProfile(strip_width=2.0, sample_interval=0.1),
+                                  lambda: SimpleShear(sample_interval=0.1)],
+                         ids=["shear-profile", "simple-shear"])
+def test_a_checkpoint_of_the_old_transposed_layout_loads_as_sigma(make):
+    """granflow 0.1 saved the shear observers' collisional sums as Pi_ab = sum r_a P_b; they
+    are now sigma_ab = sum r_b P_a (one convention with granflow.measure). A state without
+    the layout key is converted on loading: the same stress tensor comes out."""
+    cfg = _shear() if isinstance(make(), SimpleShear) else _couette()
+    sim = _start(cfg)
+    R.run_to(sim, collisions=TRANSIENT)
+    obs = sim.attach(make())
+    R.run_to(sim, collisions=MIDDLE)
+    new = obs.state_dict()
+    old = {k: v for k, v in new.items() if k != "coll_layout"}
+    for k, v in new.items():
+        if k.endswith("_coll"):
+            a = np.array(v)
+            old[k] = a[..., [0, 2, 1, 3]]  # the transpose, as 0.1 wrote it
+    fresh = make()
+    sim.attach(fresh)
+    fresh.load_state_dict(old)
+    want = obs.stress if isinstance(obs, ShearProfile) else obs.result().stress
+    got = fresh.stress if isinstance(fresh, ShearProfile) else fresh.result().stress
+    assert np.array_equal(np.asarray(got), np.asarray(want))
+    assert not np.allclose(np.asarray(want)[..., 0, 1], np.asarray(want)[..., 1, 0])

@@ -2,7 +2,7 @@
 no overlap across the sliding edges, exact energy bookkeeping, shear work = dissipation in
 steady state, and the Bagnold-scaled rheology across solid fraction.
 
-Conventions (granflow.rheology): Pi is the momentum-flux tensor (pressure positive), the
+Conventions (granflow.measure.rheology): Pi is the momentum-flux tensor (pressure positive), the
 shear stress is tau = -Pi_yx > 0 for du/dy > 0.
 """
 
@@ -16,7 +16,7 @@ import pytest
 from granflow import Config, Simulation, State
 from granflow.collisions import apply_pair_collision
 from granflow.engine import loop as L
-from granflow.rheology import (
+from granflow.measure.rheology import (
     EnergyBalance,
     ShearResult,
     SimpleShear,
@@ -27,7 +27,7 @@ from granflow.rheology import (
     shear_state,
     shear_sweep,
 )
-from granflow.statistics import NotComputedError
+from granflow.measure.statistics import NotComputedError
 from granflow.theory import chi_enskog_disks
 
 
@@ -244,7 +244,7 @@ def test_shear_work_equals_dissipation(steady_nu05):
                                                                  r.dissipation_rate_err))
     # the check can fail: the collisional stress alone does too little work
     a = r.n_particles * math.pi / r.solid_fraction
-    w_coll = -r.collisional_stress[1, 0] / math.pi * r.shear_rate * a  # rho_p = 1/pi
+    w_coll = -r.collisional_stress[0, 1] / math.pi * r.shear_rate * a  # rho_p = 1/pi
     assert abs(w_coll / r.dissipation_rate - 1) > 10 * r.energy_ratio_err
 
 

@@ -14,7 +14,7 @@ from granflow.engine import core
 from granflow.engine import loop as L
 from granflow.io.checkpoint import load_checkpoint, save_checkpoint
 from granflow.io.trajectory import GSDTrajectory
-from granflow.rheology import EnergyBalance
+from granflow.measure.rheology import EnergyBalance
 
 SORT_OFTEN = {"sort_interval": 2.0, "sort_min_particles": 0}
 

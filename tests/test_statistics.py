@@ -1,6 +1,7 @@
-"""granflow.statistics: collision-angle, impact-velocity and velocity-fluctuation statistics,
-against synthetic data with known answers, an elastic rough-disk gas in equilibrium (where
-kinetic theory is exact), and sheared flows (where the distributions must differ).
+"""granflow.measure.statistics: collision-angle, impact-velocity and velocity-fluctuation
+statistics, against synthetic data with known answers, an elastic rough-disk gas in
+equilibrium (where kinetic theory is exact), and sheared flows (where the distributions must
+differ).
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from conftest import box_config
 
 from granflow import Config, Simulation
 from granflow.engine import loop as L
-from granflow.rheology import shear_state
-from granflow.statistics import (
+from granflow.measure.rheology import shear_state
+from granflow.measure.statistics import (
     Blocks,
     CollisionStatistics,
     NotComputedError,

@@ -61,9 +61,10 @@ class SimulationError(GranflowError, RuntimeError):
     change."""
 
 
-class NotComputedError(GranflowError, RuntimeError):
-    """A result of a measurement was read before any data was accumulated (as freud's
-    compute objects refuse to answer before ``compute``)."""
+class NotComputedError(GranflowError, RuntimeError, AttributeError):
+    """A result of a measurement was read before any data was accumulated. As freud's
+    compute objects do, it is an ``AttributeError``, so ``hasattr(obj, "result")`` is
+    False until there is data."""
 
 
 class RunInterrupted(KeyboardInterrupt):

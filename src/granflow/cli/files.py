@@ -359,8 +359,8 @@ def info(
     _existing_dir(directory)
     data = run_info(directory)
     if as_json:
-        from ..io.files import _jsonable
+        from ..io.files import jsonable
 
-        typer.echo(json.dumps(_jsonable(data), indent=2))
+        typer.echo(json.dumps(jsonable(data), indent=2))
     else:
         typer.echo(_format_info(data))

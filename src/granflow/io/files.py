@@ -43,11 +43,18 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return write_bytes_atomic(path, text.encode())
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """``x`` with numpy scalars as Python numbers, tuples as lists and NaN/inf as None:
+    what ``json.dumps`` writes as standard JSON.
+
+    >>> import numpy as np
+    >>> jsonable({"a": np.float64(1.5), "b": (1, float("nan"))})
+    {'a': 1.5, 'b': [1, None]}
+    """
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if hasattr(x, "item"):  # numpy scalar
         x = x.item()
     if isinstance(x, float) and not math.isfinite(x):
@@ -57,7 +64,7 @@ def _jsonable(x: Any) -> Any:
 
 def write_json_atomic(path: str | Path, data: dict[str, Any]) -> Path:
     """Write ``data`` as indented JSON atomically (numpy scalars converted, NaN/inf as null)."""
-    return write_text_atomic(path, json.dumps(_jsonable(data), indent=2) + "\n")
+    return write_text_atomic(path, json.dumps(jsonable(data), indent=2) + "\n")
 
 
 def check_writable(directory: str | Path) -> Path:

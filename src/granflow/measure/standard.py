@@ -58,7 +58,7 @@ import numpy as np
 from numba import njit
 
 from ..io import rundir as RD
-from ..io.files import write_bytes_atomic, write_text_atomic
+from ..io.files import jsonable, write_bytes_atomic, write_text_atomic
 from ..simulation import Periodic, Progress, SimulationError
 from . import profiles as P
 from . import stress as S
@@ -634,7 +634,7 @@ class ChuteMeasurement:
             "title": "granflow depth profiles",
             "source": "granflow (Campbell & Brennen 1985 chute flows)",
             "config": self.config.to_toml(),
-            "summary": json.dumps(_jsonable(summ)),
+            "summary": json.dumps(jsonable(summ)),
             "strip_width": float(self.profile.grid.width),
             "sample_interval": float(self.interval or math.nan),
             "n_samples": int(self.profile.n_samples),
@@ -756,15 +756,3 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
         return {"phase": "averaging", "phase_fraction": f,
                 "detail": f"averaging: {pct}{' / '.join(goal) or 'the window'}"}
     return {"phase": phase, "phase_fraction": None, "detail": phase}
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if hasattr(x, "item"):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x

@@ -70,7 +70,7 @@ def _cost(cfg) -> float:
 
 def _has_rheology() -> bool:
     try:
-        from ..rheology import fig4_chi_points  # noqa: F401
+        from ..measure.rheology import fig4_chi_points  # noqa: F401
     except ImportError:
         return False
     return True

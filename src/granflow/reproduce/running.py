@@ -345,7 +345,7 @@ def _headline(ds) -> dict[str, float]:  # noqa: D401
 
 def run_chi(kind: str, value: float | str, transient: int, collisions: int, run_dir: str,
             seed: int = 1, restitution: float = 0.6) -> dict[str, Any]:
-    """chi(nu) points for Fig. 4 from :func:`granflow.rheology.fig4_chi_points`: one
+    """chi(nu) points for Fig. 4 from :func:`granflow.measure.rheology.fig4_chi_points`: one
     simple-shear cell at solid fraction ``value`` (``kind = "shear"``) or one Couette cell
     with Type ``value`` walls (``kind = "couette"``). Writes ``chi.npz`` and
     ``summary.json`` to ``run_dir``; never raises. Returns the summary."""
@@ -359,7 +359,7 @@ def run_chi(kind: str, value: float | str, transient: int, collisions: int, run_
                                "collisions": transient + collisions, "averaged": collisions,
                                "seed": seed}
     try:
-        from ..rheology import couette_config, fig4_chi_points
+        from ..measure.rheology import couette_config, fig4_chi_points
 
         if kind == "shear":
             pts = fig4_chi_points(shear_solid_fractions=(float(value),), couette=[],

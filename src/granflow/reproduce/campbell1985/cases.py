@@ -159,7 +159,7 @@ CASES: tuple[Case, ...] = (
 
 _BY_NAME = {c.name: c for c in CASES}
 
-#: Fig. 4's shear-flow points (granflow.rheology.fig4_chi_points, one task each): simple
+#: Fig. 4's shear-flow points (granflow.measure.rheology.fig4_chi_points, one task each): simple
 #: shear (Lees-Edwards) at these solid fractions and wall-bounded Couette cells with Type A
 #: and Type B walls, the paper's eps_p = 0.6 (eps_w = 0.8)
 CHI_TASKS: tuple[tuple[str, float | str], ...] = (

@@ -30,7 +30,7 @@ from ...theory import (
 from ..plotting import COLORS, MARKERS, Curve, profile_figure, save
 from .analysis import Analysis, CaseResult
 
-__all__ = ["FIGURES", "make_figures", "chi_points", "CHI_CASES"]
+__all__ = ["FIGURES", "make_figures", "steady_chute_chi_points", "CHI_CASES"]
 
 #: the steady chute cases whose strips give Fig. 4's points
 CHI_CASES = ("a30", "a20", "a20_L10.5", "a30_ep0.4", "a30_ep0.8", "a30_5x4", "a30_13x4",
@@ -102,7 +102,7 @@ def fig3(an: Analysis):
     return fig, "Fig. 3: velocity, solid fraction and temperature. " + _stats(an, ["a30"])
 
 
-def chi_points(an: Analysis, cases=CHI_CASES):
+def steady_chute_chi_points(an: Analysis, cases=CHI_CASES):
     """Fig. 4's points: ``(nu, chi, chi_err, case label)`` of the 2R bins (nu >= 0.05) of
     the flowing steady chute cases."""
     nu, chi, err, lab = [], [], [], []
@@ -140,7 +140,7 @@ def fig4(an: Analysis):
 
     fig = Figure(figsize=(9.5, 5.2), layout="constrained")
     ax = fig.subplots()
-    nu, chi, err, lab = chi_points(an)
+    nu, chi, err, lab = steady_chute_chi_points(an)
     for i, n in enumerate(dict.fromkeys(lab)):
         s = lab == n
         ax.errorbar(nu[s], chi[s], yerr=err[s], fmt=MARKERS[i % len(MARKERS)], ms=4,
@@ -176,14 +176,15 @@ def fig4(an: Analysis):
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     note = ("not drawn (formulas not verified):\n" + ", ".join(missing)) if missing else ""
     if not shear:
-        note += "\nCouette points: none (granflow.rheology not available)"
+        note += "\nCouette points: none (granflow.measure.rheology not available)"
     ax.set_title("Fig. 4: equation of state chi(nu), chute strips (2R bins)", fontsize=10)
     ax.text(0.02, 0.98, note.strip(), transform=ax.transAxes, fontsize=7, va="top",
             bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
     n_sh = sum(len(v["nu"]) for v in shear.values())
     cap = ("Fig. 4: chi = P/T with P the overburden, from the 2R bins (nu >= 0.05) of the steady "
            f"chute cases; {len(nu)} points. Open symbols: {n_sh} points from simple-shear and "
-           "Couette runs (granflow.rheology.fig4_chi_points, chi = Pi_yy/T, eps_p = 0.6; "
+           "Couette runs (granflow.measure.rheology.fig4_chi_points, chi = sigma_yy/T, "
+           "eps_p = 0.6; "
            "Couette strips more than two diameters from the walls). Theory: the hard-disk "
            "equation of state in the paper's normalisation (chi = nu Z / 2 for elastic "
            f"disks; Enskog's (1+e) form for e = 0.6). {note}. The paper plots Kanatani and "

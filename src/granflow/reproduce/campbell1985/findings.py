@@ -116,14 +116,14 @@ def t_wall(an: Analysis) -> Finding:
 
 
 def chi_rise(an: Analysis) -> Finding:
-    from .figures import chi_points
+    from .figures import steady_chute_chi_points
 
     f = Finding("chi", "4", "chi(nu) appears to asymptote to infinity near nu = 0.91, the "
                 "maximum possible packing of disks",
                 "a weighted fit of 1/chi = a (nu_c - nu) to the chute points with nu >= 0.4 "
                 "gives 0.85 <= nu_c <= 0.96, and the mean chi rises monotonically over nu "
                 "bins 0.1 wide from 0.3 up")
-    nu, chi, err, _ = chi_points(an)
+    nu, chi, err, _ = steady_chute_chi_points(an)
     if len(nu) < 5:
         return _missing(f, "the steady chute cases")
     sel = (nu >= 0.4) & np.isfinite(chi) & (chi > 0)

@@ -158,9 +158,10 @@ and the Enskog form for inelastic disks, chi = (nu/2)[1 + (1 + e) nu g2(nu)] wit
 derived in `granflow.theory.equations_of_state` (the collisional momentum transfer scales with
 (1 + e)/2). Neither is a theory of the paper; they show what an elastic (or Enskog) dense gas
 gives for the paper's definition of chi. Couette-flow points (open symbols):
-`granflow.rheology.fig4_chi_points` (the Couette issue's code), one task per run: simple shear
-with Lees-Edwards images at nu = 0.2 ... 0.7 and wall-bounded Couette cells with Type A and
-Type B walls (8x8 disks, 20 R gap, U = 10 sqrt(gR)), eps_p = 0.6; there chi = Pi_yy/T with the
+`granflow.measure.rheology.fig4_chi_points` (the Couette issue's code), one task per run:
+simple shear with Lees-Edwards images at nu = 0.2 ... 0.7 and wall-bounded Couette cells
+with Type A and Type B walls (8x8 disks, 20 R gap, U = 10 sqrt(gR)), eps_p = 0.6; there
+chi = sigma_yy/T with the
 measured normal stress (no overburden), Couette strips more than two diameters from the
 walls. Their run table follows.
 """
