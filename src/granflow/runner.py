@@ -23,7 +23,6 @@ is bit-for-bit the one the uninterrupted run gives.
 from __future__ import annotations
 
 import dataclasses
-import math
 import shutil
 import signal
 import threading
@@ -38,57 +37,17 @@ from .io.checkpoint import (
     CHECKPOINT_NAME,
     Checkpointer,
     CheckpointError,
+    checkpoint_info,
     config_hash,
     read_checkpoint,
 )
 from .io.files import check_writable, write_json_atomic, write_text_atomic
-from .simulation import Progress, Simulation
+from .simulation import Progress, Simulation, run_to
 
 __all__ = ["RunInterrupted", "execute", "resume", "run_to"]
 
 
 # --------------------------------------------------------------------------- driving
-def _exact_span(t0: float, t1: float) -> float:
-    """A ``dt`` with ``t0 + dt == t1`` in floating point (``Simulation.run`` computes its
-    end as ``t + time``) if there is one, else one with ``t0 + dt`` just below ``t1``,
-    from where a second step lands exactly (see :func:`run_to`)."""
-    if not t1 > t0:
-        return 0.0
-    dt = t1 - t0
-    below = 0.0
-    for _ in range(8):
-        s = t0 + dt
-        if s == t1:
-            return dt
-        if s < t1:
-            below = max(below, dt)
-        dt = dt + (t1 - s)  # t1 - s is exact: s is within a few ulp of t1
-        if not dt > 0.0:
-            break
-    return below if below > 0.0 else math.nextafter(0.0, 1.0)
-
-
-def run_to(sim: Simulation, collisions: int | None = None, time: float | None = None,
-           progress: Callable[[Progress], None] | None = None) -> None:
-    """Run ``sim`` until ``collisions`` collisions and/or simulated ``time`` in total
-    (absolute targets, whichever comes first; no-op if already there). Unlike relative
-    ``sim.run(...)`` calls this ends at exactly the same instant however often the run was
-    interrupted and resumed (the clock lands on ``time`` bit for bit)."""
-    if collisions is None and time is None:
-        raise ValueError("run_to: give collisions=... and/or time=...")
-    for _ in range(8):
-        dc = None if collisions is None else int(collisions) - sim.collisions
-        if dc is not None and dc <= 0:
-            return
-        if time is None:
-            sim.run(collisions=dc, progress=progress)
-            return
-        dt = _exact_span(sim.state.time, float(time))
-        if dt <= 0.0:
-            return
-        sim.run(collisions=dc, time=dt, progress=progress)
-
-
 class _Signals:
     """Catch SIGINT/SIGTERM while a run is going: the first one sets :attr:`caught` (the
     run stops at the next clean point), a second SIGINT interrupts at once."""
@@ -261,7 +220,8 @@ def execute(config: Config, out_dir: str | Path | None = None,
             raise rundir.RunDirError(rundir.refusal(out, found))
         if found:
             rundir.clear_run(out)
-        with rundir.RunRecord(out, "run", config_hash=config_hash(config)) as rec:
+        with rundir.RunRecord(out, "run", checkpoint_info=checkpoint_info,
+                               config_hash=config_hash(config)) as rec:
             return _execute(config, out, rec.progress(progress), observers, measure,
                             checkpoint, trajectory, handle_signals, rec)
 
@@ -329,7 +289,8 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
                 import json
 
                 return json.loads(sp.read_text())
-        with rundir.RunRecord(out, "resume", config_hash=config_hash(cfg)) as rec:
+        with rundir.RunRecord(out, "resume", checkpoint_info=checkpoint_info,
+                               config_hash=config_hash(cfg)) as rec:
             return _resume(out, ck, cfg, same and own in (None, config_hash(cfg)), force,
                            rec.progress(progress), observers, measure, trajectory,
                            handle_signals, rec)

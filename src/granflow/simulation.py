@@ -502,3 +502,45 @@ def boundary_from_config(config: Config, state: State) -> boundaries.Boundary:
         bottom = dataclasses.replace(bottom, velocity=-0.5 * s.wall_speed)
         top = dataclasses.replace(top, velocity=0.5 * s.wall_speed)
     return boundaries.couette(lx, ly, bottom, top, gravity)
+
+
+# --------------------------------------------------------------------------- driving
+def _exact_span(t0: float, t1: float) -> float:
+    """A ``dt`` with ``t0 + dt == t1`` in floating point (``Simulation.run`` computes its
+    end as ``t + time``) if there is one, else one with ``t0 + dt`` just below ``t1``,
+    from where a second step lands exactly (see :func:`run_to`)."""
+    if not t1 > t0:
+        return 0.0
+    dt = t1 - t0
+    below = 0.0
+    for _ in range(8):
+        s = t0 + dt
+        if s == t1:
+            return dt
+        if s < t1:
+            below = max(below, dt)
+        dt = dt + (t1 - s)  # t1 - s is exact: s is within a few ulp of t1
+        if not dt > 0.0:
+            break
+    return below if below > 0.0 else math.nextafter(0.0, 1.0)
+
+
+def run_to(sim: Simulation, collisions: int | None = None, time: float | None = None,
+           progress: Callable[[Progress], None] | None = None) -> None:
+    """Run ``sim`` until ``collisions`` collisions and/or simulated ``time`` in total
+    (absolute targets, whichever comes first; no-op if already there). Unlike relative
+    ``sim.run(...)`` calls this ends at exactly the same instant however often the run was
+    interrupted and resumed (the clock lands on ``time`` bit for bit)."""
+    if collisions is None and time is None:
+        raise ValueError("run_to: give collisions=... and/or time=...")
+    for _ in range(8):
+        dc = None if collisions is None else int(collisions) - sim.collisions
+        if dc is not None and dc <= 0:
+            return
+        if time is None:
+            sim.run(collisions=dc, progress=progress)
+            return
+        dt = _exact_span(sim.state.time, float(time))
+        if dt <= 0.0:
+            return
+        sim.run(collisions=dc, time=dt, progress=progress)

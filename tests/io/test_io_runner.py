@@ -11,6 +11,7 @@ from conftest import Bomb
 
 from granflow import Config, Simulation
 from granflow import runner as R
+from granflow import simulation as S
 from granflow.io.checkpoint import CHECKPOINT_NAME, CheckpointError, read_checkpoint
 from granflow.io.trajectory import count_frames
 from granflow.simulation import EveryCollisions
@@ -122,8 +123,8 @@ def test_run_to_ends_at_the_exact_time():
     assert sim.state.time == target
     rng = np.random.default_rng(5)
     for t0, t1 in zip(rng.uniform(0, 1e3, 2000), rng.uniform(1e3, 2e3, 2000), strict=True):
-        t = t0 + R._exact_span(t0, t1)
-        assert t <= t1 and t + R._exact_span(t, t1) == t1
+        t = t0 + S._exact_span(t0, t1)
+        assert t <= t1 and t + S._exact_span(t, t1) == t1
 
 
 class FakeMeasure:

@@ -44,7 +44,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..errors import RunDirError
+from ..errors import RunDirError, SimulationError
 from .files import write_json_atomic, write_text_atomic
 
 # --------------------------------------------------------------------------- names
@@ -298,9 +298,12 @@ class RunRecord:
     (a refusal: nothing was done) changes nothing. Recording never raises: a full disk
     must not hide the run's own error."""
 
-    def __init__(self, directory: str | Path, command: str, **fields: Any) -> None:
+    def __init__(self, directory: str | Path, command: str,
+                 checkpoint_info: Callable[[Path], dict[str, Any]] | None = None,
+                 **fields: Any) -> None:
         self.dir = Path(directory)
         self.command = command
+        self._checkpoint_info = checkpoint_info
         self.fields: dict[str, Any] = {"command": command, "pid": os.getpid(),
                                        "host": socket.gethostname(), "started": _now(),
                                        **fields}
@@ -380,13 +383,11 @@ class RunRecord:
 
     def _checkpoint(self) -> dict[str, Any] | None:
         p = self.dir / CHECKPOINT
-        if not p.is_file():
+        if self._checkpoint_info is None or not p.is_file():
             return None
         try:
-            from .checkpoint import checkpoint_info
-
-            return checkpoint_info(p)
-        except Exception:  # noqa: BLE001
+            return self._checkpoint_info(p)
+        except Exception:  # noqa: BLE001 - a report without the checkpoint line
             return None
 
     def _report(self, err: BaseException, state: str) -> tuple[str, str]:
@@ -425,8 +426,6 @@ def _hint(err: BaseException, d: str, resumable: bool, command: str) -> str:
     again = (f"start it again with `granflow run {d}/{CONFIG} --out {d} --overwrite` "
              "(or into a new directory)")
     resume = f"continue from the last checkpoint with `granflow resume {d}`"
-    from ..simulation import SimulationError
-
     if isinstance(err, KeyboardInterrupt):
         return (resume if resumable else
                 f"nothing to resume from (no checkpoint was written); {again}")

@@ -59,7 +59,7 @@ from numba import njit
 
 from ..io import rundir as RD
 from ..io.files import jsonable, write_bytes_atomic, write_text_atomic
-from ..simulation import Periodic, Progress, SimulationError
+from ..simulation import Periodic, Progress, SimulationError, run_to
 from . import profiles as P
 from . import stress as S
 from .profiles import PROFILE_FIELDS, DepthProfile
@@ -293,8 +293,6 @@ class ChuteMeasurement:
 
     def run(self, progress: Callable[[Progress], None] | None = None) -> ChuteMeasurement:
         """Run the simulation as ``config.measure`` says (see the module docstring)."""
-        from ..runner import run_to
-
         sim = self.sim
         mc = self.config.measure
         avg_c, avg_t = self._targets()

@@ -14,8 +14,9 @@ address ``"tcp://HOST:PORT"``) and ``gather("out")`` returns the dataset it writ
 the dataset.
 """
 
-from .execute import SweepProgress, SweepResult, run_status, run_sweep
+from .execute import SweepProgress, SweepResult, run_sweep
 from .gather import gather, open_sweep
+from .layout import run_status
 from .spec import Axis, Sweep, SweepError, SweepPoint, canonical_toml, config_hash
 
 __all__ = [

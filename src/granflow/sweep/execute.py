@@ -40,33 +40,26 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import SweepTerminated
 from ..io import rundir as RD
 from ..io.files import check_writable, write_json_atomic, write_text_atomic
 from . import worker as W
-from .spec import Sweep, SweepPoint, config_hash
+from .layout import (
+    CACHE_SUBDIR,
+    LOCK_FILE,
+    SWEEP_JSON,
+    SWEEP_LOG,
+    SWEEP_NC,
+    last_line,
+    run_status,
+)
 
-SWEEP_JSON = "sweep.json"
-SWEEP_LOG = "sweep.log"
-SWEEP_NC = "sweep.nc"
-CACHE_SUBDIR = ".numba_cache"
-LOCK_FILE = ".sweep.lock"
+if TYPE_CHECKING:  # the sweep's description, which runs a sweep through this module
+    from .spec import Sweep, SweepPoint
 
 log = logging.getLogger("granflow.sweep")
-
-
-# --------------------------------------------------------------------------- status
-def run_status(run_dir: str | Path) -> str:
-    """``done``, ``failed`` or ``pending``, from the files in a run's directory (a run
-    whose ``status.json`` says interrupted is pending, whatever its ``error.txt`` says)."""
-    d = Path(run_dir)
-    if (d / W.SUMMARY_FILE).is_file():
-        return "done"
-    if (d / W.ERROR_FILE).is_file() and RD.read_status(d).get("state") != "interrupted":
-        return "failed"
-    return "pending"
 
 
 @dataclass
@@ -420,7 +413,7 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
         errors: dict[str, str] = {}
         for p in points:
             if status[p.key] == "failed":
-                errors[p.key] = _last_line(out / p.key / W.ERROR_FILE)
+                errors[p.key] = last_line(out / p.key / RD.ERROR)
         _prepare_dirs(out, points)
         todo = [p for p in points if status[p.key] == "pending"
                 or (retry_failed and status[p.key] == "failed")]
@@ -562,7 +555,7 @@ def _dispatch(backend: _Backend, out: Path, sweep: Sweep, points: list[SweepPoin
                 status[p.key] = "failed"
                 errors[p.key] = rec.get("error") or "unknown error"
                 if rec.get("traceback") and run_status(out / p.key) != "failed":
-                    write_text_atomic(out / p.key / W.ERROR_FILE, rec["traceback"])
+                    write_text_atomic(out / p.key / RD.ERROR, rec["traceback"])
                 logf("failed", f"{p.key} {errors[p.key]}")
                 report("failed", p, errors[p.key], running=backend.running(inflight))
             del fut
@@ -595,14 +588,6 @@ def _result(fut: Any) -> dict[str, Any]:
     return rec
 
 
-def _last_line(path: Path) -> str:
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    except OSError:
-        return ""
-    return lines[-1].strip() if lines else ""
-
-
 def find_point(sweep: Sweep, key: str) -> SweepPoint | None:
     for p in sweep.points():
         if p.key == key:
@@ -610,5 +595,4 @@ def find_point(sweep: Sweep, key: str) -> SweepPoint | None:
     return None
 
 
-__all__ = ["SweepProgress", "SweepResult", "config_hash", "find_point", "run_status",
-           "run_sweep"]
+__all__ = ["SweepProgress", "SweepResult", "find_point", "run_sweep"]

@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from ..io import rundir as RD
 from ..io.rundir import PROFILES_NC
-from . import worker as W
-from .execute import SWEEP_JSON, SWEEP_NC, _last_line, run_status
+from .layout import SWEEP_JSON, SWEEP_NC, last_line, run_status
 
 PROFILES_FILE = PROFILES_NC
 
@@ -68,10 +68,10 @@ def gather(out: str | Path, write: bool = True, profiles: bool = True):
         keys[idx] = pt["key"]
         stat[idx] = run_status(d)
         if stat[idx] == "failed":
-            errs[idx] = _last_line(d / W.ERROR_FILE)
+            errs[idx] = last_line(d / RD.ERROR)
         if stat[idx] == "done":
             try:
-                summaries.append((idx, _flatten(json.loads((d / W.SUMMARY_FILE).read_text()))))
+                summaries.append((idx, _flatten(json.loads((d / RD.SUMMARY).read_text()))))
             except (OSError, ValueError):
                 stat[idx] = "failed"
                 continue

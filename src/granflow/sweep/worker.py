@@ -20,7 +20,6 @@ from typing import Any
 
 from ..io.rundir import CHECKPOINT as CHECKPOINT_FILE
 from ..io.rundir import ERROR as ERROR_FILE
-from ..io.rundir import SUMMARY as SUMMARY_FILE  # noqa: F401 - read by execute, gather
 
 
 def run_point(config_toml: str, run_dir: str, fresh: bool = False) -> dict[str, Any]:
