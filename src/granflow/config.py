@@ -35,6 +35,21 @@ from pydantic import (
     model_validator,
 )
 
+#: The largest system granflow takes, in disks (the engine indexes particles with int32;
+#: at ~1 kB a disk this is ~100 GB). Larger configs are refused when validated.
+MAX_PARTICLES = 100_000_000
+#: The most cells the neighbour grid may have (int32 cell indices, 4 bytes a cell): a
+#: box or chute far larger than its disks need is refused when validated.
+MAX_CELLS = 1_000_000_000
+#: Memory estimate (:meth:`Config.memory_estimate`): bytes per disk (state, engine arrays
+#: and the queue, with the copies a checkpoint makes; ~360 B measured at 10^6 disks before
+#: the run), per cell, and per depth strip of the measurement (28 profile and stress
+#: quantities x 256 error blocks x 8 B = 57 kB held, ~150 kB at the peak: a 2,500-row
+#: chute of 10^5 disks, ~31,000 strips, peaked at 5.3 GB).
+BYTES_PER_PARTICLE = 1000
+BYTES_PER_CELL = 4
+BYTES_PER_STRIP = 150_000
+
 
 class ConfigError(ValueError):
     """A configuration value is not allowed. The message names every bad field."""
@@ -255,8 +270,11 @@ class RunConfig(_Section):
     """How long ``granflow run`` runs: ``collisions`` (pair + wall) and/or simulated
     ``time`` (whichever comes first)."""
 
-    collisions: int | None = Field(2_000_000, ge=0, description="collisions to simulate")
-    time: float | None = Field(None, ge=0, description="simulated time, sqrt(R/g)")
+    collisions: int | None = Field(
+        2_000_000, ge=1, description='collisions to simulate; "none": no collision limit '
+        "(then give run.time or measure.average_collisions)"
+    )
+    time: float | None = Field(None, gt=0, description="simulated time, sqrt(R/g)")
 
 
 class MeasureConfig(_Section):
@@ -389,8 +407,79 @@ class Config(_Section):
                                  "not both")
         if s.kind != "couette" and self.walls.top is not None:
             raise ValueError(f"walls.top is for kind = 'couette' (kind is {s.kind!r})")
+        self._check_unused()
+        rc = self.run
+        if rc.collisions is None and rc.time is None and self.measure.average_collisions is None:
+            raise ValueError(
+                'run.collisions = "none" and no run.time: the run would never end; give '
+                "run.collisions (a number of collisions), run.time (a simulated time) or "
+                "measure.average_collisions"
+            )
         self._check_lattice()
+        n = self.n_particles
+        if n > MAX_PARTICLES:
+            raise ValueError(
+                f"initial: {ini_text(self)} = {n:,d} disks, more than granflow takes "
+                f"({MAX_PARTICLES:,d}, about {MAX_PARTICLES * BYTES_PER_PARTICLE / 1e9:.0f} GB)"
+                "; use fewer rows/columns"
+            )
+        cells = self.grid_cells()
+        if cells > MAX_CELLS:
+            lx, ly = self.box_size
+            raise ValueError(
+                f"system: a {lx:.4g} x {_grid_height(self):.4g} R domain needs {cells:,d} "
+                f"cells of the neighbour grid, more than granflow takes ({MAX_CELLS:,d}); "
+                "use a smaller system.length/height (or a larger engine.cell_size)"
+            )
         return self
+
+    def _check_unused(self) -> None:
+        """Refuse a field the geometry does not use (it would be silently ignored). A field
+        whose default is a value (``angle``, ``walls.bottom``) is refused only when it
+        differs from the default, so that ``to_dict()`` (every field resolved) reloads."""
+        s = self.system
+        kind = s.kind
+        used = _GEOMETRY_FIELDS[kind]
+        given = {
+            "height": s.height is not None,
+            "angle": s.angle != SystemConfig.model_fields["angle"].default,
+            "walls.bottom": self.walls.bottom != WallConfig(),
+        }
+        for name, set_ in given.items():
+            if set_ and name not in used:
+                users = [k for k, f in _GEOMETRY_FIELDS.items() if name in f]
+                shown = name if "." in name else f"system.{name}"
+                value = (getattr(s, name) if "." not in name
+                         else self.walls.bottom.model_dump())
+                raise ValueError(
+                    f"{shown} = {value!r} is not used by kind = {kind!r} (it would be "
+                    f"ignored); it is for kind = {' or '.join(repr(u) for u in users)}: "
+                    f"leave it out"
+                )
+
+    # -- size -----------------------------------------------------------------------
+    def grid_cells(self) -> int:
+        """The number of cells of the neighbour grid (as the boundary will size it)."""
+        d = 2 * self.particles.radius
+        w = max(d, self.engine.cell_size or d)
+        lx = self.box_size[0]
+        return max(1, math.floor(lx / w)) * max(1, math.floor(_grid_height(self) / w))
+
+    def memory_estimate(self, measure: bool = True) -> int:
+        """About how many bytes a run of this config needs at most: the disks, the cell
+        grid and (``measure``) the measurement's depth strips. Checked against the
+        machine's memory by :func:`check_memory` before anything is allocated."""
+        est = self.n_particles * BYTES_PER_PARTICLE + self.grid_cells() * BYTES_PER_CELL
+        if measure:
+            est += self.strips_estimate() * BYTES_PER_STRIP
+        return int(est)
+
+    def strips_estimate(self) -> int:
+        """About how many depth strips the measurement holds: the height of the system
+        (a chute's flow: twice the initial depth) over ``measure.strip_width``."""
+        s = self.system
+        h = 2 * _initial_top(self) if s.kind == "chute" else self.box_size[1]
+        return math.ceil(h / self.measure.strip_width) + 1
 
     # -- derived geometry -------------------------------------------------------------
     @property
@@ -468,23 +557,23 @@ class Config(_Section):
         return tomli_w.dumps(self.to_dict())
 
     @classmethod
-    def from_toml(cls, text: str) -> Config:
+    def from_toml(cls, text: str, where: str | None = None) -> Config:
+        """Parse and validate TOML text (``where``, a file name, prefixes the errors)."""
         try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"invalid TOML: {err}") from None
-        return cls.model_validate(data)
+            try:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError as err:
+                raise ConfigError(f"invalid TOML: {err}") from None
+            return cls.model_validate(data)
+        except ConfigError as err:
+            if where is None:
+                raise
+            raise ConfigError(f"{where}: {err}") from None
 
     @classmethod
     def load(cls, path: str | Path) -> Config:
         """Read and validate a TOML config file."""
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"config file {str(p)!r} does not exist")
-        try:
-            return cls.from_toml(p.read_text())
-        except ConfigError as err:
-            raise ConfigError(f"{p}: {err}") from None
+        return cls.from_toml(read_config_text(path, "config file"), str(path))
 
     def updated(self, **sections: dict[str, Any]) -> Config:
         """A copy with some fields replaced, validated: ``cfg.updated(system={"angle": 20})``."""
@@ -495,6 +584,86 @@ class Config(_Section):
             else:
                 data[key] = value
         return Config.model_validate(data)
+
+
+#: The fields each geometry uses, of those another geometry does not (checked by
+#: ``Config._check_unused``; ``solid_fraction``, ``shear_rate``, ``wall_speed`` and
+#: ``walls.top`` are checked in ``Config._consistent``).
+_GEOMETRY_FIELDS: dict[str, frozenset[str]] = {
+    "chute": frozenset({"angle", "walls.bottom"}),
+    "box": frozenset({"height"}),
+    "couette": frozenset({"height", "walls.bottom"}),
+    "shear": frozenset({"height"}),
+}
+
+
+def ini_text(cfg: Config) -> str:
+    return f"rows x columns = {cfg.initial.rows:,d} x {cfg.initial.columns:,d}"
+
+
+def _initial_top(cfg: Config) -> float:
+    """The height of the initial lattice's top (a chute: its depth), in R."""
+    ay = cfg.lattice_spacing()[1]
+    return cfg.initial.rows * ay + cfg.particles.radius
+
+
+def _grid_height(cfg: Config) -> float:
+    """The extent along y of the neighbour grid (see ``simulation.boundary_from_config``:
+    a chute's grid covers four times the initial depth and 20 radii)."""
+    r = cfg.particles.radius
+    if cfg.system.kind == "chute":
+        return 4 * max(_initial_top(cfg), 4 * r) + 20 * r
+    return cfg.box_size[1]
+
+
+def physical_memory() -> int | None:
+    """The machine's memory in bytes (``None`` where it cannot be told)."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return None
+
+
+def check_memory(config: Config, measure: bool = True) -> None:
+    """Raise :class:`ConfigError` if ``config`` needs more memory than the machine has
+    (:meth:`Config.memory_estimate`), before anything is allocated."""
+    need = config.memory_estimate(measure)
+    have = physical_memory()
+    if have is None or need <= have:
+        return
+    parts = [f"{config.n_particles:,d} disks ({ini_text(config)})",
+             f"{config.grid_cells():,d} grid cells"]
+    if measure:
+        parts.append(f"~{config.strips_estimate():,d} measurement strips of "
+                     f"measure.strip_width = {config.measure.strip_width:g} R")
+    raise ConfigError(
+        f"this system needs about {need / 1e9:.3g} GB of memory ({', '.join(parts)}), more "
+        f"than this machine has ({have / 1e9:.3g} GB); use fewer disks, a smaller system or "
+        "a wider measure.strip_width"
+    )
+
+
+def read_config_text(path: str | Path, what: str = "config file") -> str:
+    """The text of the TOML file at ``path``; a :class:`ConfigError` saying what is wrong
+    if it is missing, a directory, unreadable or not UTF-8 text."""
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{what} {str(p)!r} is a directory, not a TOML file")
+    if not p.exists():
+        raise ConfigError(f"{what} {str(p)!r} does not exist")
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"{what} {str(p)!r} cannot be read: {err.strerror or err}") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{what} {str(p)!r} is not a TOML text file (byte {err.start} is not UTF-8 "
+            "text); give a .toml file such as examples/sweeps/depth_wall_base.toml"
+        ) from None
 
 
 def _plain(model: BaseModel) -> dict[str, Any]:

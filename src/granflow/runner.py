@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from .config import Config, ConfigError
+from .config import Config, ConfigError, check_memory
 from .io import rundir
 from .io.checkpoint import (
     CHECKPOINT_NAME,
@@ -269,6 +269,7 @@ def execute(config: Config, out_dir: str | Path | None = None,
     ``handle_signals``, SIGINT/SIGTERM write a last checkpoint and raise
     :class:`RunInterrupted`. The output directory is checked for writing (and for free
     space) before any work starts. Returns the summary."""
+    check_memory(config, measure)  # before any work: a system the machine cannot hold
     if out_dir is None:
         return _execute(config, None, progress, observers, measure, checkpoint, trajectory,
                         handle_signals, None)

@@ -19,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from . import boundaries
-from .config import Config
+from .config import Config, check_memory
 from .engine import core
 from .engine import loop as L
 from .initial import gravity_vector, perturbed_lattice
@@ -187,6 +187,8 @@ class Simulation:
     def __init__(self, config: Config | None = None, state: State | None = None) -> None:
         start, comp0 = _time.perf_counter(), compile_seconds()
         self.config = config if config is not None else Config()
+        if state is None:  # refuse a system the machine cannot hold, before allocating it
+            check_memory(self.config, measure=False)
         self.state = state if state is not None else perturbed_lattice(self.config)
         self.boundary = boundary_from_config(self.config, self.state)
         # the config is the one source of truth for the geometry and gravity
@@ -392,11 +394,42 @@ class Simulation:
         if frac > e.jam_fraction and e.jam_fraction < 1.0:
             raise SimulationError(
                 f"the flow jammed at t = {self.state.time:.6g}: {100 * frac:.2f}% of the last "
-                f"{done} collisions were slower than engine.v_min = {e.v_min:g} (a crystal, or "
-                f"a row of disks spanning the period: L = {self.boundary.lx:g} R holds "
-                f"{self.boundary.lx / (2 * float(self.state.radius.max())):.3g} diameters). "
-                "Simulated time is barely advancing; set engine.jam_fraction = 1 to go on."
+                f"{done} collisions were slower than engine.v_min = {e.v_min:g}, so the disks "
+                "have come to rest and simulated time barely advances. " + self._jam_advice()
             )
+
+    def _jam_advice(self) -> str:
+        """What to change so that the case flows (the physics first, the engine's knob last)."""
+        s = self.config.system
+        d = 2 * float(self.state.radius.max())
+        lx = self.boundary.lx
+        k = lx / d
+        knob = ("(To simulate the resting state anyway, engine.jam_fraction = 1 turns this "
+                "check off.)")
+        ring = abs(k - round(k)) < 0.05
+        if s.kind == "chute":
+            near = round(2 * k) / 2
+            other = (near + 0.25 if near == round(k) else near) * d
+            period = (
+                f"Here system.length = {lx:g} R holds {k:.3g} diameters, a whole number: the "
+                "bottom row can crystallize into a ring of touching disks spanning the "
+                f"period, which locks the flow; a period that is not a whole number of "
+                f"diameters (system.length = {other:g}, say) cannot lock." if ring else
+                f"A crystal formed on the floor (system.length = {lx:g} R, {k:.3g} "
+                "diameters)."
+            )
+            return (f"{period} The flow may also be too slow to "
+                    f"sustain itself at system.angle = {s.angle:g} deg: a steeper angle, "
+                    "more elastic disks or floor (collisions.restitution, "
+                    "walls.bottom.restitution) or a start with a mean flow "
+                    f"(initial.flow_velocity) keeps it going. {knob}")
+        cause = (f"system.length = {lx:g} R holds {k:.3g} diameters, a whole number, so a row "
+                 "of touching disks can span the period; a length that is not a whole number "
+                 "of diameters cannot lock. " if ring else "")
+        return (f"{cause}The disks lose their energy faster than the driving gives it back: "
+                "more elastic disks (collisions.restitution), more driving (a faster "
+                "system.wall_speed or shear_rate) or a lower solid fraction keeps them "
+                f"moving. {knob}")
 
     def _progress(self, wall0, now, c0, c_end, t_end, time, comp0) -> Progress:
         done_c = self.collisions - c0

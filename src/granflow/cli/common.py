@@ -12,6 +12,12 @@ import typer
 from ..config import Config, ConfigError
 from ..simulation import Progress
 
+#: The highest resolution (dots per inch) and frame rate the picture commands accept: a
+#: 6-inch figure at 2400 dpi is already 14,400 pixels across; a GIF counts its frame
+#: delays in hundredths of a second.
+MAX_DPI = 2400
+MAX_FPS = 100.0
+
 
 def fail(message: str, code: int = 2) -> None:
     typer.echo(f"error: {message}", err=True)

@@ -14,8 +14,8 @@ import typer
 
 from ..io import rundir as RD
 from ..io.checkpoint import CHECKPOINT_NAME, CheckpointError, checkpoint_info
-from . import app
-from .common import fail, load_config, progress_display, run_failed
+from . import app, current_run
+from .common import MAX_DPI, MAX_FPS, fail, load_config, progress_display, run_failed
 
 
 def _existing_dir(directory: Path) -> Path:
@@ -42,6 +42,7 @@ def resume(
     from ..runner import resume as resume_run
 
     _existing_dir(directory)
+    current_run.append(directory)
     cfg = load_config(config) if config is not None else None
     try:
         done = bool(checkpoint_info(directory).get("complete"))
@@ -81,7 +82,7 @@ def snapshot(
                                     "a .png/.svg/.pdf suffix writes only that format"),
     source: str = typer.Option("auto", help="auto, trajectory or checkpoint"),
     frame: int = typer.Option(-1, help="trajectory frame (negative: from the end)"),
-    dpi: int = typer.Option(150, help="PNG resolution"),
+    dpi: int = typer.Option(150, min=1, max=MAX_DPI, help="PNG resolution"),
 ) -> None:
     """Draw the disks like the paper's Fig. 2 (periodic images, the floor, a colourbar)
     from the last trajectory frame or the checkpoint, as PNG and SVG."""
@@ -103,16 +104,18 @@ def movie(
                                     help="movie file, .gif or .mp4 (default DIR/movie.gif)"),
     color: str = typer.Option("speed", "--color", "-c",
                               help="colour disks by: speed, spin, u, v, species"),
-    fps: float = typer.Option(12.0, help="frames per second"),
-    stride: int = typer.Option(1, help="use every n-th trajectory frame"),
-    max_frames: int | None = typer.Option(None, help="at most this many frames"),
-    dpi: int = typer.Option(80, help="resolution"),
+    fps: float = typer.Option(12.0, help="frames per second (> 0, at most 100)"),
+    stride: int = typer.Option(1, min=1, help="use every n-th trajectory frame"),
+    max_frames: int | None = typer.Option(None, min=1, help="at most this many frames"),
+    dpi: int = typer.Option(80, min=1, max=MAX_DPI, help="resolution"),
 ) -> None:
     """Render the run's trajectory to a GIF or an MP4."""
     from ..io.trajectory import TrajectoryError, trajectory_path
     from ..plots.movie import render_movie
     from ..plots.snapshot import SnapshotError
 
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        fail(f"--fps {fps:g}: frames per second must be > 0 and at most {MAX_FPS}")
     _existing_dir(directory)
     tp = trajectory_path(directory)
     if tp is None:

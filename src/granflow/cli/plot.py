@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import fail
+from .common import MAX_DPI, fail
 
 
 @app.command()
@@ -17,7 +17,7 @@ def plot(
     out: Path | None = typer.Option(None, "--out", "-o", help="where to write the figures "
                                     "(default: the run directory)"),
     formats: str = typer.Option("png,svg", "--format", help="comma-separated: png, svg, pdf"),
-    dpi: int = typer.Option(130, help="resolution of raster formats"),
+    dpi: int = typer.Option(130, min=1, max=MAX_DPI, help="resolution of raster formats"),
 ) -> None:
     """Draw the profiles the way the paper does (y/R vertical; velocity, solid fraction,
     temperature side by side, with error bars) to profiles.png/svg, and the stress checks

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import typer
 
+from ..config import check_memory
 from ..io.rundir import ERROR, RunDirError
 from ..runner import execute
-from . import app
+from . import app, current_run
 from .common import fail, load_config, progress_display, run_failed
 
 
@@ -36,9 +37,11 @@ def run(
             cfg = cfg.updated(**upd)
         if seed is not None:
             cfg = cfg.updated(seed=seed)
+        check_memory(cfg)  # a system the machine cannot hold: refused before any work
     except ValueError as err:
         fail(str(err))
     since = _time.time()
+    current_run.append(out)
     try:
         with progress_display("run", quiet) as cb:
             summary = execute(cfg, out, progress=cb, overwrite=overwrite)

@@ -14,8 +14,8 @@ from .common import fail
 
 @app.command()
 def sweep(
-    spec: Path = typer.Argument(..., help="sweep file: [base] config (or base = 'file.toml') "
-                                          "and [axes]"),
+    spec: Path = typer.Argument(..., help="sweep file: \\[base] config (or base = "
+                                          "'file.toml') and \\[axes]"),
     out: Path = typer.Option(Path("granflow-sweep"), "--out", "-o", help="output directory"),
     dask: str | None = typer.Option(
         None, "--dask", help="run on Dask: 'local' (a LocalCluster of processes), "

@@ -46,6 +46,12 @@ def render_movie(trajectory: str | Path, out: str | Path, *, color_by: str = "sp
         raise MovieError(f"color_by = {color_by!r}: choose one of {', '.join(COLOR_BY)}")
     if stride < 1:
         raise MovieError(f"stride = {stride}: must be >= 1")
+    if not (math.isfinite(fps) and fps > 0):
+        raise MovieError(f"fps = {fps}: frames per second must be > 0")
+    if dpi < 1:
+        raise MovieError(f"dpi = {dpi}: must be >= 1")
+    if max_frames is not None and max_frames < 1:
+        raise MovieError(f"max_frames = {max_frames}: must be >= 1")
     n = count_frames(src)
     idx = list(range(0, n, stride))
     if max_frames is not None:

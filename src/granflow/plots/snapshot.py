@@ -205,6 +205,8 @@ def save_snapshot(run_dir: str | Path, out: str | Path | None = None, color_by: 
     without suffix; default ``run_dir/snapshot``) as PNG and SVG. Returns the files."""
     from ..io.files import write_bytes_atomic
 
+    if dpi < 1:
+        raise SnapshotError(f"dpi = {dpi}: must be >= 1")
     frame = load_frame(run_dir, source, index)
     fig = snapshot_figure(frame, color_by)
     from ..io.rundir import SNAPSHOT

@@ -50,10 +50,14 @@ from typing import Any
 import tomli_w
 from pydantic import BaseModel
 
-from ..config import Config, ConfigError
+from ..config import Config, ConfigError, read_config_text
 
 #: Hex digits of the sha256 kept in a run's directory name.
 HASH_LENGTH = 16
+
+#: The most runs a sweep may have (the product of its axes' lengths), and so the most
+#: values an axis may have: checked before any axis or point is expanded.
+MAX_POINTS = 100_000
 
 _RANGE_KEYS = {"start", "stop", "num", "step"}
 _TABLE_KEYS = _RANGE_KEYS | {"values", "name"}
@@ -190,6 +194,9 @@ def expand_values(path: str, spec: Any) -> tuple[list[Any], str | None]:
     if isinstance(spec, str | bytes) or not isinstance(spec, Sequence):
         raise SweepError(f"axis {path!r} = {spec!r}: give a list of values or a range table "
                          "{start, stop, num}")
+    if len(spec) > MAX_POINTS:
+        raise SweepError(f"axis {path!r}: {len(spec):,d} values, more than a sweep may have "
+                         f"({MAX_POINTS:,d} runs)")
     values = list(spec)
     if not values:
         raise SweepError(f"axis {path!r}: the list of values is empty")
@@ -212,6 +219,9 @@ def _range(path: str, spec: Mapping[str, Any]) -> list[Any]:
         num = spec["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise SweepError(f"axis {path!r}: num = {num!r} must be an integer >= 1")
+        if num > MAX_POINTS:
+            raise SweepError(f"axis {path!r}: num = {num:,d} values, more than a sweep may "
+                             f"have ({MAX_POINTS:,d} runs)")
         if num == 1:
             return [start]
         vals = [start + (stop - start) * k / (num - 1) for k in range(num)]
@@ -225,8 +235,9 @@ def _range(path: str, spec: Mapping[str, Any]) -> list[Any]:
     n = math.floor((stop - start) / step * (1 + 1e-12) + 1e-9) + 1
     if n < 1:
         raise SweepError(f"axis {path!r}: the range from {start} to {stop} by {step} is empty")
-    if n > 1_000_000:
-        raise SweepError(f"axis {path!r}: the range has {n} values")
+    if n > MAX_POINTS:
+        raise SweepError(f"axis {path!r}: the range from {start} to {stop} by {step} has "
+                         f"{n:,d} values, more than a sweep may have ({MAX_POINTS:,d} runs)")
     if all(isinstance(v, int) for v in (start, stop, step)):
         return [start + k * step for k in range(n)]
     return [_clean(start + k * step) for k in range(n)]
@@ -352,6 +363,11 @@ class Sweep:
             given[path] = nm
         if errors:
             raise SweepError("invalid sweep:\n  " + "\n  ".join(errors))
+        total = math.prod(len(values[f]) for f in fields)
+        if total > MAX_POINTS:
+            shape = " x ".join(f"{f}[{len(values[f]):,d}]" for f in fields)
+            raise SweepError(f"invalid sweep: {shape} = {total:,d} runs, more than a sweep may "
+                             f"have ({MAX_POINTS:,d}); split it or use fewer values")
         # each axis value alone, so a bad one is reported with its field and value
         resolved: dict[str, list[Any]] = {}
         base_data = self.base.to_dict()
@@ -426,10 +442,12 @@ class Sweep:
     def from_toml(cls, path: str | Path) -> Sweep:
         """Read and validate a sweep file."""
         p = Path(path)
-        if not p.is_file():
-            raise SweepError(f"sweep file {str(p)!r} does not exist")
         try:
-            data = tomllib.loads(p.read_text())
+            text = read_config_text(p, "sweep file")
+        except ConfigError as err:
+            raise SweepError(str(err)) from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise SweepError(f"{p}: invalid TOML: {err}") from None
         try:
