@@ -56,8 +56,9 @@ from ..config import Config, ConfigError, read_config_text
 HASH_LENGTH = 16
 
 #: The most runs a sweep may have (the product of its axes' lengths), and so the most
-#: values an axis may have: checked before any axis or point is expanded.
-MAX_POINTS = 100_000
+#: values an axis may have: checked before any axis or point is expanded (every point is
+#: validated and hashed, ~0.5 ms each: 20,000 take ~10 s).
+MAX_POINTS = 20_000
 
 _RANGE_KEYS = {"start", "stop", "num", "step"}
 _TABLE_KEYS = _RANGE_KEYS | {"values", "name"}
