@@ -127,6 +127,22 @@ def test_a_system_larger_than_the_machine_memory_is_refused_before_allocating(
     C.check_memory(cfg)  # fits: no error
 
 
+def test_a_sweep_whose_runs_do_not_fit_in_memory_is_refused_before_running(
+        monkeypatch, tmp_path):
+    p = _toml(tmp_path, '[base]\nrun = { collisions = 1000 }\n[axes]\n'
+              '"initial.rows" = [10, 400]\n', "sw.toml")
+    small = Config(run={"collisions": 1000}).memory_estimate()
+    monkeypatch.setattr(C, "physical_memory", lambda: 2 * small)
+    _refused(_invoke("sweep", p, "--out", tmp_path / "o"), "rows=400", "GB of memory")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_file_given_as_a_run_directory_is_called_a_file(tmp_path):
+    f = _toml(tmp_path, "seed = 1\n")
+    for cmd in ("info", "resume", "snapshot"):
+        _refused(_invoke(cmd, f), "a file, not a run directory")
+
+
 def test_the_memory_estimate_grows_with_the_disks_the_grid_and_the_strips():
     base = Config()
     assert Config(initial={"rows": 20}).memory_estimate() > base.memory_estimate()

@@ -19,6 +19,8 @@ from .common import MAX_DPI, MAX_FPS, fail, load_config, progress_display, run_f
 
 
 def _existing_dir(directory: Path) -> Path:
+    if directory.exists() and not directory.is_dir():
+        fail(f"{directory}: a file, not a run directory")
     if not directory.is_dir():
         fail(f"{directory}: no such run directory")
     return directory

@@ -37,6 +37,14 @@ def sweep(
         fail(str(err))
         raise  # unreachable
     points = sw.points()
+    if dask is None or dask == "local":  # runs on this machine: each run must fit in it
+        from ..config import ConfigError, check_memory
+
+        for p in points:
+            try:
+                check_memory(p.config)
+            except ConfigError as err:
+                fail(f"{spec}: run {p.label}: {err}")
     status = {p.key: run_status(out / p.key) for p in points}
     counts = {s: sum(1 for v in status.values() if v == s) for s in ("done", "failed",
                                                                      "pending")}
