@@ -190,6 +190,7 @@ def test_the_picture_functions_refuse_a_non_positive_frame_rate_or_resolution(tm
     ({"system": {"kind": "box"}, "walls": {"bottom": {"restitution": 0.5}}}, "walls.bottom"),
     ({"system": {"kind": "shear", "shear_rate": 1.0},
       "walls": {"bottom": {"closure": "B"}}}, "walls.bottom"),
+    ({"system": {"kind": "box"}, "engine": {"grid_update": 0}}, "engine.grid_update"),
 ])
 def test_a_geometry_field_the_kind_does_not_use_is_refused(data, field):
     with pytest.raises(ConfigError) as info:

@@ -440,19 +440,19 @@ class Config(_Section):
         s = self.system
         kind = s.kind
         used = _GEOMETRY_FIELDS[kind]
-        given = {
-            "height": s.height is not None,
-            "angle": s.angle != SystemConfig.model_fields["angle"].default,
-            "walls.bottom": self.walls.bottom != WallConfig(),
+        given = {  # field -> its value, if given (None: not given)
+            "system.height": s.height,
+            "system.angle": s.angle if s.angle != _default(SystemConfig, "angle") else None,
+            "walls.bottom": (self.walls.bottom.model_dump()
+                             if self.walls.bottom != WallConfig() else None),
+            "engine.grid_update": (self.engine.grid_update if self.engine.grid_update
+                                   != _default(EngineConfig, "grid_update") else None),
         }
-        for name, set_ in given.items():
-            if set_ and name not in used:
+        for name, value in given.items():
+            if value is not None and name not in used:
                 users = [k for k, f in _GEOMETRY_FIELDS.items() if name in f]
-                shown = name if "." in name else f"system.{name}"
-                value = (getattr(s, name) if "." not in name
-                         else self.walls.bottom.model_dump())
                 raise ValueError(
-                    f"{shown} = {value!r} is not used by kind = {kind!r} (it would be "
+                    f"{name} = {value!r} is not used by kind = {kind!r} (it would be "
                     f"ignored); it is for kind = {' or '.join(repr(u) for u in users)}: "
                     f"leave it out"
                 )
@@ -590,11 +590,15 @@ class Config(_Section):
 #: ``Config._check_unused``; ``solid_fraction``, ``shear_rate``, ``wall_speed`` and
 #: ``walls.top`` are checked in ``Config._consistent``).
 _GEOMETRY_FIELDS: dict[str, frozenset[str]] = {
-    "chute": frozenset({"angle", "walls.bottom"}),
-    "box": frozenset({"height"}),
-    "couette": frozenset({"height", "walls.bottom"}),
-    "shear": frozenset({"height"}),
+    "chute": frozenset({"system.angle", "walls.bottom", "engine.grid_update"}),
+    "box": frozenset({"system.height"}),
+    "couette": frozenset({"system.height", "walls.bottom", "engine.grid_update"}),
+    "shear": frozenset({"system.height"}),
 }
+
+
+def _default(model: type[BaseModel], name: str) -> Any:
+    return model.model_fields[name].default
 
 
 def ini_text(cfg: Config) -> str:
