@@ -85,9 +85,13 @@ def _report(err: BaseException) -> int:
     lines = [f"error: unexpected {type(err).__name__}{where}" + (f": {first}" if first else "")
              + f". This is a bug in granflow; please report it to {REPORT_TO}. Run again "
              f"with --debug (granflow --debug ...) or {DEBUG_ENV}=1 for the traceback."]
-    for d in current_run[-1:]:
-        e = d / "error.txt"
-        if e.is_file():
-            lines.append(f"  (details of the run in {e})")
+    try:  # the safety net must not fail itself
+        from ..io.rundir import ERROR
+
+        for d in current_run[-1:]:
+            if (d / ERROR).is_file():
+                lines.append(f"  (details of the run in {d / ERROR})")
+    except Exception:  # noqa: BLE001, S110 - the message above is what matters
+        pass
     typer.echo("\n".join(lines), err=True)
     return 1
