@@ -59,6 +59,15 @@ def test_a_run_with_no_collision_limit_and_no_time_limit_is_refused_as_endless(t
     assert Config(run={"collisions": None}, measure={"average_collisions": 1000})
 
 
+def test_an_unmeasured_run_bounded_only_by_the_averaging_window_is_refused(tmp_path):
+    from granflow.runner import execute
+
+    cfg = Config(run={"collisions": None}, measure={"average_collisions": 1000})
+    with pytest.raises(ConfigError, match="never end"):
+        execute(cfg, tmp_path / "out", measure=False, handle_signals=False)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("section", ["[run]\ncollisions = 0\n", "[run]\ntime = 0.0\n"])
 def test_an_empty_run_is_refused_not_reported_as_a_jammed_flow(tmp_path, section):
     cfg = _toml(tmp_path, section)

@@ -270,6 +270,10 @@ def execute(config: Config, out_dir: str | Path | None = None,
     :class:`RunInterrupted`. The output directory is checked for writing (and for free
     space) before any work starts. Returns the summary."""
     check_memory(config, measure)  # before any work: a system the machine cannot hold
+    if not measure and config.run.collisions is None and config.run.time is None:
+        raise ConfigError('run.collisions = "none" and no run.time: without the measurement '
+                          "(measure=False) measure.average_collisions does not end the run, "
+                          "so it would never end; give run.collisions or run.time")
     if out_dir is None:
         return _execute(config, None, progress, observers, measure, checkpoint, trajectory,
                         handle_signals, None)
