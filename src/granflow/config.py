@@ -666,7 +666,8 @@ def read_config_text(path: str | Path, what: str = "config file") -> str:
     except UnicodeDecodeError as err:
         raise ConfigError(
             f"{what} {str(p)!r} is not a TOML text file (byte {err.start} is not UTF-8 "
-            "text); give a .toml file such as examples/sweeps/depth_wall_base.toml"
+            "text): give the path of a TOML file (binary files, archives and HDF5 "
+            "checkpoints are not configs)"
         ) from None
 
 

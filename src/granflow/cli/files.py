@@ -117,7 +117,7 @@ def movie(
     from ..plots.snapshot import SnapshotError
 
     if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
-        fail(f"--fps {fps:g}: frames per second must be > 0 and at most {MAX_FPS}")
+        fail(f"--fps {fps:g}: frames per second must be > 0 and at most {MAX_FPS:g}")
     _existing_dir(directory)
     tp = trajectory_path(directory)
     if tp is None:
