@@ -1,6 +1,6 @@
-"""Every shipped example runs: each config under ``examples/`` loads, and runs to completion
-in a bounded form (``slow``: fewer collisions, the same physics); every sweep expands, and
-runs a bounded form of its points."""
+"""Every shipped example runs to completion, in a bounded form (``slow``: fewer collisions,
+the same physics), and so do the corners of every sweep (that every example config and
+sweep point is valid is checked in ``test_inputs.py``)."""
 
 from __future__ import annotations
 
@@ -36,19 +36,6 @@ def _rel(p: Path) -> str:
 
 def test_examples_exist():
     assert len(RUNS) >= 80 and len(SWEEPS) >= 4 and len(CASES) >= 25
-
-
-@pytest.mark.parametrize("path", RUNS, ids=_rel)
-def test_every_example_config_loads(path):
-    cfg = Config.load(path)
-    assert cfg.run.collisions is not None or cfg.run.time is not None
-
-
-@pytest.mark.parametrize("path", SWEEPS, ids=_rel)
-def test_every_example_sweep_expands(path):
-    sweep = Sweep.from_toml(path)
-    points = sweep.points()
-    assert len(points) == math.prod(sweep.shape) >= 2
 
 
 def bounded(cfg: Config) -> Config:

@@ -14,8 +14,8 @@ from .common import fail
 
 @app.command()
 def sweep(
-    spec: Path = typer.Argument(..., help="sweep file: [base] config (or base = 'file.toml') "
-                                          "and [axes]"),
+    spec: Path = typer.Argument(..., help="sweep file: \\[base] config (or base = "
+                                          "'file.toml') and \\[axes]"),
     out: Path = typer.Option(Path("granflow-sweep"), "--out", "-o", help="output directory"),
     dask: str | None = typer.Option(
         None, "--dask", help="run on Dask: 'local' (a LocalCluster of processes), "
@@ -37,6 +37,14 @@ def sweep(
         fail(str(err))
         raise  # unreachable
     points = sw.points()
+    if dask is None or dask == "local":  # runs on this machine: each run must fit in it
+        from ..config import ConfigError, check_memory
+
+        for p in points:
+            try:
+                check_memory(p.config)
+            except ConfigError as err:
+                fail(f"{spec}: run {p.label}: {err}")
     status = {p.key: run_status(out / p.key) for p in points}
     counts = {s: sum(1 for v in status.values() if v == s) for s in ("done", "failed",
                                                                      "pending")}
