@@ -5,7 +5,6 @@ sweep point is valid is checked in ``test_inputs.py``)."""
 from __future__ import annotations
 
 import json
-import math
 import tomllib
 from pathlib import Path
 
