@@ -112,3 +112,22 @@ def test_no_module_imports_one_that_imports_it_back():
     """No import cycles, not even through imports inside functions: measurements do not
     drive runs, the sweep's gatherer does not import its runner."""
     assert _cycles(_import_graph()) == []
+
+
+def test_the_moved_modules_warn_and_nothing_here_uses_their_old_names():
+    import importlib
+    import sys
+
+    import pytest
+
+    for old in ("rheology", "statistics"):
+        sys.modules.pop(f"granflow.{old}", None)
+        with pytest.warns(DeprecationWarning, match=f"granflow.measure.{old}"):
+            mod = importlib.import_module(f"granflow.{old}")
+        assert mod.__getattr__("__doc__") is not None
+    pattern = re.compile(r"granflow\.(rheology|statistics)\b(?!\.py)")
+    aliases = {SRC / "rheology.py", SRC / "statistics.py"}
+    files = [*_sources(), *(SRC.parents[1] / "tests").rglob("*.py")]
+    users = [str(p) for p in files if p not in aliases and p.name != "test_house.py"
+             and pattern.search(p.read_text())]
+    assert users == [], "import from granflow.measure.rheology / .statistics"

@@ -236,7 +236,7 @@ def _shipped_configs():
         else:
             yield name, Config.load(p)
     from granflow.reproduce.campbell1985 import cases
-    from granflow.rheology import couette_config, simple_shear_config
+    from granflow.measure.rheology import couette_config, simple_shear_config
 
     for c in cases.CASES:
         for s in c.seeds:
