@@ -81,3 +81,4 @@ nav:
       - Theory: api/theory.md
   - Developers:
       - Architecture: architecture.md
+      - Performance: performance.md

@@ -131,3 +131,14 @@ def test_the_moved_modules_warn_and_nothing_here_uses_their_old_names():
     users = [str(p) for p in files if p not in aliases and p.name != "test_house.py"
              and pattern.search(p.read_text())]
     assert users == [], "import from granflow.measure.rheology / .statistics"
+
+
+def test_the_code_cites_the_model_page_not_a_file_outside_the_repository():
+    """The model's conventions are ``docs/model.md``; ``PHYSICS.md`` is not in the tree."""
+    root = SRC.parents[1]
+    assert (root / "docs" / "model.md").is_file()
+    files = [*_sources(), *(root / "tests").rglob("*.py"), *(root / "docs").rglob("*.md"),
+             root / "README.md", root / "CONTRIBUTING.md"]
+    cites = [str(p) for p in files if p.name != "test_house.py" and "PHYSICS.md" in
+             p.read_text()]
+    assert cites == []

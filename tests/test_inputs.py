@@ -235,8 +235,8 @@ def _shipped_configs():
                 yield f"{name} {pt.label}", pt.config
         else:
             yield name, Config.load(p)
-    from granflow.reproduce.campbell1985 import cases
     from granflow.measure.rheology import couette_config, simple_shear_config
+    from granflow.reproduce.campbell1985 import cases
 
     for c in cases.CASES:
         for s in c.seeds:

@@ -1,7 +1,7 @@
 """The collision rules: one place for every impulse granflow applies.
 
-Conventions (PHYSICS.md, paper Section 2). Disks ``i`` and ``j`` with unit normal
-``n = (r_j - r_i)/|r_j - r_i|`` and tangent ``t = (-n_y, n_x)``; spin counter-clockwise
+Conventions (``docs/model.md``, "Collisions"; paper Section 2). Disks ``i`` and ``j`` with unit
+normal ``n = (r_j - r_i)/|r_j - r_i|`` and tangent ``t = (-n_y, n_x)``; spin counter-clockwise
 positive. The relative velocity of the contact points is
 
     g = v_i - v_j + (R_i w_i + R_j w_j) t,     g_n = g.n  (> 0 approaching),  g_t = g.t.

@@ -1,7 +1,7 @@
 """The configuration schema: one source of truth for the API, the CLI and the files a run
 writes (``config.toml``).
 
-Units (PHYSICS.md): lengths in R (the radius of the reference particle), velocities in
+Units (``docs/model.md``): lengths in R (the radius of the reference particle), velocities in
 sqrt(gR), times in sqrt(R/g), masses in m, angles in degrees, 2D stress in rho_p g R.
 
 Every field is validated before any work starts; a bad value raises :class:`ConfigError`

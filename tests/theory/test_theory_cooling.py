@@ -52,7 +52,7 @@ def test_elastic_smooth_gas_does_not_cool():
 
 # ------------------------------------------------------- rough disks: collision rule, MC
 def _collision_rule_rates(e, beta, q, T_tr, T_rot, n_samples=1_000_000, seed=0):
-    """Monte Carlo average of the PHYSICS.md collision rule over Maxwellian pre-collision
+    """Monte Carlo average of the collision rule of docs/model.md over Maxwellian pre-collision
     states, weighted by the collision rate; returns (dE_tr/dt, dE_rot/dt) per particle divided
     by the Enskog frequency, with standard errors.  m = 1, R = 1 (I = q)."""
     rng = np.random.default_rng(seed)

@@ -22,9 +22,11 @@ class EngineArrays:
     ``ev_time``): slot ``N`` is the Lees-Edwards offset event (``inf`` in other
     geometries).
 
-    Index arrays (cells, links, partners, image offsets, the queue's winners) are int32: past ~10^4
-    disks each event waits on memory, and the narrower arrays make the 10^5-disk box 14 %
-    faster; per-particle collision counts stay int64 (they could pass 2^31 in a long run)."""
+    Index arrays (cells, links, partners, image offsets, the queue's winners) and the
+    per-particle collision counts are int32: past ~10^4 disks each event waits on memory,
+    and narrower arrays mean fewer cache lines (``docs/performance.md``). The counts are
+    only compared for equality (is an event still valid?), so their wrap-around after
+    2^31 collisions of one disk is harmless."""
 
     geom_f: np.ndarray
     geom_i: np.ndarray

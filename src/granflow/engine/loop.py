@@ -53,7 +53,7 @@ from .memory import prefetch
 from .prediction import exit_lower, exit_upper, pair_time
 from .queue import KERNEL, queue_build, queue_update
 
-_COMPILED_DEPS = "1f3632a311fd9b26"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "bf7fb8297cfb13f5"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
 
@@ -132,13 +132,11 @@ L_XI = 13  # x of i's centre at contact
 N_LOG = 14
 
 #: Systems of at least this many particles prefetch (``engine.memory.prefetch``) the
-#: lines an event reads or writes late, as soon as it knows its particles
-#: (:func:`granflow.engine.core.advance` passes ``ahead``). Their data outgrow the
-#: core's cache, and each event's prediction used to wait on these lines one after
-#: another: +7.9 % on the 10^5 box, +6 % at 4 x 10^4, nothing at 10^4 (paired runs); in
-#: the chutes, whose data sit in the cache, it only costs (-0.5 %). A pair collision also
-#: prefetches the cell-list heads of both disks' neighbourhoods, read by the scans after
-#: the collision's arithmetic: +5.0 % more on the 10^5 box, +2.4 % at 4 x 10^4.
+#: lines an event reads or writes late, as soon as it knows its particles, and a pair
+#: collision the cell-list heads of both disks' neighbourhoods
+#: (:func:`granflow.engine.core.advance` passes ``ahead``): their data outgrow the core's
+#: cache. Smaller systems, whose data sit in the cache, do not (measurements in
+#: ``docs/performance.md``).
 PREFETCH_MIN = 10_000
 
 # diagnostics (diag)

@@ -1,5 +1,6 @@
-"""Depth profiles over strips parallel to the wall (paper Section 3; PHYSICS.md "Measured
-fields"), sampled from the synchronized state at regular simulated-time intervals.
+"""Depth profiles over strips parallel to the wall (paper Section 3;
+``docs/model.md``, "Depth profiles"), sampled from the synchronized state at regular simulated-time
+intervals.
 
 Per strip ``[a, b)`` of width ``w`` (default ``measure.strip_width``) and sample:
 

@@ -1,18 +1,18 @@
 """The stress tensor, the energy dissipation and the wall forces per strip, from the samples
 of the state (kinetic part) and from every collision record (collisional part).
 
-Sign and naming: ``sigma`` is the momentum flux, compressive positive,
+Sign and naming (granflow's one convention, ``docs/model.md``, "The stress tensor"; the
+shear-flow analysis of :mod:`granflow.measure.rheology` uses the same): ``sigma`` is the
+momentum flux, compressive positive,
 ``sigma_ab = (1/A) [sum m u'_a u'_b + sum_collisions r_b P_a]`` (``r`` the line of
-centres, ``P`` the impulse on the particle at its end; PHYSICS.md writes ``r_a P_b``, which
-with its own words for ``sigma_xy`` below swaps ``sigma_xy`` and ``sigma_yx``); ``sigma_xy`` is
+centres, ``P`` the impulse on the particle at its end); ``sigma_xy`` is
 the flux of x momentum through the surfaces of constant y (the shear stress on the
 wall-parallel planes), ``sigma_yx`` the flux of y momentum through surfaces of constant x
 (different from ``sigma_xy`` for rough disks, whose contact forces are not central). In
 steady, fully developed chute flow the momentum balance gives ``sigma_yy(y) = -g_y int_y
 nu dy'`` (> 0) and ``sigma_xy(y) = -g_x int_y nu dy'``: x momentum flows *down* to the wall,
 so with this (only consistent) sign convention ``sigma_xy < 0`` and ``-sigma_xy /
-sigma_yy = tan(alpha)``. (PHYSICS.md's "sigma_xy = sin(alpha) int nu" is the magnitude;
-its sign contradicts its own definition of sigma.)
+sigma_yy = tan(alpha)``. (The paper's "sigma_xy = sin(alpha) int nu" is the magnitude.)
 
 * **collisional** part, strip k: ``sum_c K_ck r_b P_a / (L w T)``: ``P`` the impulse on
   particle j, ``r = r_j - r_i`` the line of centres at contact (a wall collision: ``P`` the
@@ -72,7 +72,7 @@ from .profiles import _duplicate, _max_height, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "a517ca8254e9a5a6"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "cee563a33ff3ccf0"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 

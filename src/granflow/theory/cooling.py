@@ -1,7 +1,7 @@
 """Free (homogeneous) cooling of inelastic disks in two dimensions.
 
 Smooth disks: Haff's law.  Rough disks with constant normal restitution ``e`` and constant
-tangential restitution ``beta`` (our ``b`` in PHYSICS.md: ``g_t' = -beta g_t``, -1 smooth,
+tangential restitution ``beta`` (our ``b`` in ``docs/model.md``: ``g_t' = -beta g_t``, -1 smooth,
 0 the paper's "Type A", +1 perfectly rough) and reduced moment of inertia ``q = I/(m R^2)``
 (our ``k``; 1/2 for uniform disks): the two-temperature mean-field theory of Huthmann &
 Zippelius (1997) and Luding, Huthmann, McNamara & Zippelius (1998), written out here for
@@ -149,7 +149,7 @@ def rough_disk_coefficients(e, beta, q=0.5):
     (in 3D, 3 and 3, it is absent and the eta-terms lose their factors 1/2).  The original
     papers could not be consulted here, so the coefficients were derived from scratch:
 
-    Derivation.  Collision rule of PHYSICS.md: impulse ``P = m (1+e)/2 g_n n +
+    Derivation.  Collision rule of ``docs/model.md``: impulse ``P = m (1+e)/2 g_n n +
     m eta g_t t`` on one partner (``m_t = m q / (2(1+q))``), spin kicks
     ``-eta g_t / (q R)`` on both, with ``g_t = v12.t + S``, ``S = R (w_1 + w_2)``.  Per
     collision ``dE_tr = m[-(1-e^2)/4 g_n^2 - eta(1-eta) g_t^2 + eta g_t S]`` and

@@ -2,7 +2,8 @@
 
 Campbell & Brennen (1985), eq. (1): ``P = chi(nu) (<u'^2> + <v'^2>)``, with P the (2D)
 pressure in units of ``rho_p g R`` (``rho_p = m / (pi R^2)``, the areal density of the disk
-material, PHYSICS.md) and the temperature ``T_paper = <u'^2> + <v'^2>`` in units of ``gR``.  So
+material, ``docs/model.md``) and the temperature ``T_paper = <u'^2> + <v'^2>`` in units of ``gR``.
+So
 
     ``chi = P / (rho_p T_paper)``   (dimensionless).
 

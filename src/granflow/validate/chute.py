@@ -9,7 +9,7 @@ and the whole down-slope pull:
 * the energy dissipated in collisions (pair and wall, per time) equals the power of
   gravity ``N m g . <v> = N m g (sin(a) <u> - cos(a) <v>)`` (<v> -> 0 when steady);
 * sigma_yy(y) equals the overburden ``cos(a) int_y^top nu dy'`` and sigma_xy/sigma_yy =
-  tan(a) through the bulk (PHYSICS.md, "The stress tensor") -- from the measurement
+  tan(a) through the bulk (``docs/model.md``, "The stress tensor") -- from the measurement
   package's profiles.
 
 The first three are measured here independently of granflow.measure: wall impulses and

@@ -1,6 +1,6 @@
-"""The runs of Campbell & Brennen (1985), Figs. 2-11 (PHYSICS.md, "The paper's cases"), plus the
-checks the reproduction adds (eps_w, the period L at 2 L and 4 L, L = 10.5 R where L = 10 R
-jams).
+"""The runs of Campbell & Brennen (1985), Figs. 2-11 (``docs/model.md``, "The paper's
+cases"), plus the checks the reproduction adds (eps_w, the period L at 2 L and 4 L, L = 10.5 R
+where L = 10 R jams).
 
 Every run is one granflow config, written to ``examples/campbell1985/<case>.s<seed>.toml``
 (:func:`write_examples`); the reproduction reads those files when they exist (a source
