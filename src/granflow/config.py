@@ -363,7 +363,7 @@ class Config(_Section):
             raise ConfigError(_format(err)) from None
 
     @classmethod
-    def model_validate(cls, obj: Any, **kw: Any) -> Config:  # type: ignore[override]
+    def model_validate(cls, obj: Any, **kw: Any) -> Config:
         """Validate a dict (e.g. parsed TOML); raises :class:`ConfigError`."""
         if isinstance(obj, dict) and not kw:
             return cls(**obj)

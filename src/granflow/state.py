@@ -44,11 +44,11 @@ class State:
     inertia: np.ndarray
     box: tuple[float, float]
     gravity: tuple[float, float] = (0.0, 0.0)
-    species: np.ndarray = field(default=None)  # type: ignore[assignment]
-    tref: np.ndarray = field(default=None)  # type: ignore[assignment]
-    wrap: np.ndarray = field(default=None)  # type: ignore[assignment]
+    species: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
+    tref: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
+    wrap: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
     clock: np.ndarray = field(default_factory=lambda: np.zeros(1))
-    tag: np.ndarray = field(default=None)  # type: ignore[assignment]
+    tag: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
 
     def __post_init__(self) -> None:
         n = len(self.radius)

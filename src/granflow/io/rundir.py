@@ -42,7 +42,7 @@ import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from ..errors import RunDirError, SimulationError
 from .files import write_json_atomic, write_text_atomic
@@ -330,7 +330,7 @@ class RunRecord:
         if sim is None:
             return {}
         phase = self.phase or str(getattr(self.meas, "phase", "") or "")
-        w = {"collisions": int(sim.collisions), "time": float(sim.state.time)}
+        w: dict[str, Any] = {"collisions": int(sim.collisions), "time": float(sim.state.time)}
         if phase:
             w["phase"] = phase
         if self.detail:
@@ -367,7 +367,7 @@ class RunRecord:
         self._write("complete")
 
     # -- how it ended ----------------------------------------------------------------
-    def __exit__(self, typ, err, tb) -> bool:
+    def __exit__(self, typ, err, tb) -> Literal[False]:
         if err is None or not self.begun:
             return False
         state = "interrupted" if isinstance(err, KeyboardInterrupt) else "failed"

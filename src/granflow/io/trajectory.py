@@ -141,7 +141,7 @@ class GSDTrajectory:
         self.frames = 0
         self.y_shift: float | None = None
         self.h0: float | None = None
-        self._file = None
+        self._file: Any = None  # open while attached
 
     # -- observer --------------------------------------------------------------------
     def attach(self, sim: Simulation) -> None:
@@ -230,6 +230,7 @@ class GSDTrajectory:
     # -- checkpoint protocol ---------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         self.flush()
+        assert self.y_shift is not None and self.h0 is not None, "attach() first"
         return {"frames": self.frames, "y_shift": float(self.y_shift), "h0": float(self.h0),
                 "interval": self.interval}
 
@@ -290,7 +291,7 @@ class XYZTrajectory:
         self.append = append
         self.write_initial = write_initial and not append
         self.frames = 0
-        self._file = None
+        self._file: Any = None  # open while attached
 
     def attach(self, sim: Simulation) -> None:
         try:
@@ -422,7 +423,8 @@ def _gsd_frames(p: Path, frames) -> Iterator[Frame]:
             pos = np.asarray(f.particles.position, dtype=float)[:, :2] - [ox, oy]
             lx = float(f.configuration.box[0])
             ext = log.get("granflow/extent", [lx, f.configuration.box[1]])
-            walls = tuple(float(w) for w in log.get("granflow/walls", [math.nan, math.nan]))
+            w0, w1 = (float(w) for w in log.get("granflow/walls", [math.nan, math.nan]))
+            walls = (w0, w1)
             spin = np.asarray(log[SPIN_CHUNK])[:, 2] if SPIN_CHUNK in log else np.zeros(
                 f.particles.N)
             yield Frame(
@@ -472,7 +474,8 @@ def _xyz_frames(p: Path) -> Iterator[Frame]:
             except (ValueError, KeyError) as err:
                 raise TrajectoryError(f"{p}: bad extended-XYZ frame near line {lineno}: "
                                       f"{err}") from None
-            kind_walls = tuple(float(w) for w in meta.get("Walls", "nan nan").split())
+            w0, w1 = (float(w) for w in meta.get("Walls", "nan nan").split())
+            kind_walls = (w0, w1)
             yield Frame(time=float(meta.get("Time", "nan")),
                         collisions=int(meta.get("Collisions", "0")), pos=data[:, 0:2],
                         vel=data[:, 2:4], spin=data[:, 5], radius=data[:, 4],

@@ -242,7 +242,7 @@ class ShearProfile:
         self.trigger = Periodic(self.sample_interval)
         self.extent = extent
         self._blocks = Blocks(max_blocks=max_blocks)
-        self._geo: dict[str, Any] | None = None
+        self._geo: Any = None  # the geometry (a dict), from attach()
         self._pending: dict[str, np.ndarray] = {}
         self._cache: dict[Any, Any] = {}
 
@@ -654,7 +654,7 @@ class SimpleShear:
         self.sample_interval = float(sample_interval)
         self.trigger = Periodic(self.sample_interval)
         self._blocks = Blocks(max_blocks=max_blocks)
-        self._geo: dict[str, Any] | None = None
+        self._geo: Any = None  # the geometry (a dict), from attach()
         self._cache: dict[Any, Any] = {}
 
     def attach(self, sim: Simulation) -> None:
@@ -669,7 +669,7 @@ class SimpleShear:
         self._geo = g
         self._t_last = sim.state.time
         self._blocks.reset()
-        self._pending = {"coll": np.zeros(4), "diss": 0.0, "ncoll": 0.0}
+        self._pending: dict[str, Any] = {"coll": np.zeros(4), "diss": 0.0, "ncoll": 0.0}
         self._cache.clear()
 
     def consume(self, sim: Simulation, r: np.ndarray) -> None:
@@ -761,7 +761,7 @@ class SimpleShear:
         ratio, ratio_e = jk(lambda s: -self._stress(s)[0, 1] * rho * rate * a
                             / (s["diss"] / s["dt"]))
         spin, spin_e = jk(lambda s: s["spin"] / s["m"])
-        tot = {k: sum(b[k] for b in blocks) for k in blocks[0]}
+        tot: dict[str, Any] = {k: sum(b[k] for b in blocks) for k in blocks[0]}
         res = ShearResult(
             solid_fraction=g["nu"], shear_rate=rate, restitution=g["e"], n_particles=g["n"],
             duration=float(tot["dt"]), n_samples=int(tot["ns"]),
@@ -1145,8 +1145,8 @@ def chi_points(results: Iterable[ShearResult | ShearProfile],
         else:
             raise TypeError(f"chi_points: cannot use {type(r).__name__}")
     o = np.argsort(nu, kind="stable")
-    return ChiPoints(*(np.asarray(a, dtype=float)[o] for a in (nu, nue, chi, chie)),
-                     np.asarray(src)[o], np.asarray(lab)[o])
+    nu_, nue_, chi_, chie_ = (np.asarray(a, dtype=np.float64)[o] for a in (nu, nue, chi, chie))
+    return ChiPoints(nu_, nue_, chi_, chie_, np.asarray(src)[o], np.asarray(lab)[o])
 
 
 def simple_shear_config(solid_fraction: float, shear_rate: float = 1.0,

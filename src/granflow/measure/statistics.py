@@ -110,7 +110,8 @@ def jackknife(blocks: Sequence[dict[str, np.ndarray]],
     if not blocks:
         raise NotComputedError("no data")
     keys = blocks[0].keys()
-    total = {k: sum(np.asarray(b[k], dtype=float) for b in blocks) for k in keys}
+    total: dict[str, Any] = {k: sum(np.asarray(b[k], dtype=np.float64) for b in blocks)
+                             for k in keys}
     value = np.asarray(estimator(total), dtype=float)
     nb = len(blocks)
     if nb < 2:
@@ -273,7 +274,7 @@ def _regions_for(strips, ly: float, periodic: bool) -> Regions:
     if np.isscalar(strips):
         n = int(strips)  # type: ignore[arg-type]
         if n < 1:
-            raise ValueError(f"strips = {strips}: need at least one strip")
+            raise ValueError(f"strips = {strips!r}: need at least one strip")
         if not math.isfinite(ly):
             raise ValueError("strips = n needs a finite height; give the strip edges instead")
         return Regions(np.linspace(0.0, ly, n + 1), period)
@@ -351,7 +352,7 @@ class CollisionStatistics:
         if sample_interval is not None:
             from ..simulation import Periodic
 
-            self.trigger = Periodic(float(sample_interval))
+            self.trigger: Periodic | None = Periodic(float(sample_interval))
         else:
             self.trigger = None
         self._regions: Regions | None = None

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -255,7 +256,7 @@ class FlowSeries:
         raise AttributeError(name)
 
     def state_dict(self) -> dict:
-        d = {"data": self._data[: self._n].copy()}
+        d: dict[str, Any] = {"data": self._data[: self._n].copy()}
         for k, v in self.marks.items():
             d[f"mark_{k}"] = int(v)
         return d

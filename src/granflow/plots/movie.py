@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ def render_movie(trajectory: str | Path, out: str | Path, *, color_by: str = "sp
     if fmt == ".gif":
         from matplotlib.animation import PillowWriter
 
-        writer = PillowWriter(fps=fps)
+        writer: Any = PillowWriter(fps=fps)  # type: ignore[arg-type]  # any fps > 0 works
     else:
         import matplotlib as mpl
         from matplotlib.animation import FFMpegWriter
@@ -82,7 +83,8 @@ def render_movie(trajectory: str | Path, out: str | Path, *, color_by: str = "sp
         if exe is None:
             raise MovieError("MP4 needs ffmpeg: pip install imageio-ffmpeg (or write a .gif)")
         mpl.rcParams["animation.ffmpeg_path"] = exe
-        writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        writer = FFMpegWriter(fps=fps, codec="libx264",  # type: ignore[arg-type]
+                              extra_args=["-pix_fmt", "yuv420p"])
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     coll = draw_frame(ax, frames[0], color_by, norm=norm, ymax=ymax)

@@ -112,7 +112,8 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     mode = "full" if scale == 1.0 and not seeds else ("quick" if quick else "reduced")
     runs = C.run_configs(scale=scale, seeds=seeds)
     jobs = jobs or _cpus()
-    todo, reused = [], 0
+    todo: list[tuple[float, str, Callable[..., dict[str, Any]], tuple[Any, ...]]] = []
+    reused = 0
     for c, s, text in runs:
         cfg = Config.from_toml(text)
         d = out / "runs" / C.run_name(c, s)
@@ -151,14 +152,14 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
                     k += 1
                     name = futs[fut]
                     try:
-                        s = fut.result()
+                        res = fut.result()
                     except Exception as err:  # noqa: BLE001 - a dead worker
-                        s = {"state": "failed", "error": f"{type(err).__name__}: {err}"}
-                    cpu += float(s.get("wall_seconds") or 0.0)
-                    echo(f"  [{k}/{len(todo)}] {name}: {s.get('state')} "
-                         f"({s.get('collisions', 0):,d} collisions, "
-                         f"{float(s.get('wall_seconds') or 0):.1f} s)"
-                         + (f" {s.get('error', '')[:100]}" if s.get("error") else ""))
+                        res = {"state": "failed", "error": f"{type(err).__name__}: {err}"}
+                    cpu += float(res.get("wall_seconds") or 0.0)
+                    echo(f"  [{k}/{len(todo)}] {name}: {res.get('state')} "
+                         f"({res.get('collisions', 0):,d} collisions, "
+                         f"{float(res.get('wall_seconds') or 0):.1f} s)"
+                         + (f" {res.get('error', '')[:100]}" if res.get("error") else ""))
             except KeyboardInterrupt:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise

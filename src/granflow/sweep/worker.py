@@ -64,10 +64,8 @@ def _run_point(config_toml: str, run_dir: str, fresh: bool) -> dict[str, Any]:
         if fresh:
             ck.unlink(missing_ok=True)
         elif ck.is_file() and hasattr(runner, "resume"):
-            try:
-                from ..io.checkpoint import CheckpointError
-            except ImportError:  # pragma: no cover
-                CheckpointError = OSError  # noqa: N806
+            from ..errors import CheckpointError
+
             try:
                 runner.resume(d, config=cfg)
             except CheckpointError as err:
@@ -134,7 +132,8 @@ def cache_info() -> dict[str, Any]:
     """This worker's Numba cache directory (``""``: numba's default, next to the sources)."""
     import numba.core.config as nconfig
 
-    return {"cache_dir": nconfig.CACHE_DIR, "host": socket.gethostname(), "pid": os.getpid()}
+    return {"cache_dir": getattr(nconfig, "CACHE_DIR", ""), "host": socket.gethostname(),
+            "pid": os.getpid()}
 
 
 def watch_parent(parent_pid: int, interval: float = 1.0) -> None:
