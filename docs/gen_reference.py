@@ -106,6 +106,7 @@ UNITS: dict[str, str] = {
     "EngineConfig.sort_min_particles": "particles",
     "RunConfig.collisions": "collisions",
     "RunConfig.time": "sqrt(R/g)",
+    "RunConfig.max_velocity": "sqrt(gR)",
     "MeasureConfig.strip_width": "R",
     "MeasureConfig.sample_interval": "sqrt(R/g)",
     "MeasureConfig.until_steady": "–",

@@ -44,6 +44,14 @@ class ConfigError(ValueError):
 #: ``collisions = "none"`` in ``[run]`` means no collision limit.
 NONE = "none"
 
+#: ``engine.v_min`` may be at most this fraction of the config's velocity scale V
+#: (:meth:`Config.velocity_scale`). At V = sqrt(gR) (a chute) that is 0.1 sqrt(gR): a disk
+#: at rest on the floor then micro-bounces to v_min^2 / (2 g cos alpha) <= 0.006 R at
+#: alpha <= 30 deg, and a collision is only floored when its normal speed is below a tenth
+#: of the flow's scale. Above it the guard, not the closure, sets how the disks separate
+#: (``v_min = 100`` makes a gas whose bed rises without bound).
+V_MIN_FRACTION = 0.1
+
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False,
@@ -90,7 +98,8 @@ class SystemConfig(_Section):
     )
     angle: float = Field(30.0, gt=-90, lt=90, description="chute inclination alpha (degrees)")
     gravity: float | None = Field(
-        None, ge=0, description="gravity in units of g; default 1 for a chute, 0 otherwise"
+        None, ge=0, description="gravity in units of g; default 1 for a chute (> 0: gravity "
+        "alone drives a chute), 0 otherwise"
     )
     shear_rate: float | None = Field(
         None, description="shear only: du/dy imposed by the Lees-Edwards images (sqrt(g/R))"
@@ -219,7 +228,9 @@ class EngineConfig(_Section):
     v_min: float = Field(
         1e-3, ge=0, description="collapse guard: every collision (pair or wall) separates "
         "at a normal speed of at least this, g_n' = -max(e g_n, v_min), so a disk held on a "
-        "wall by gravity micro-bounces instead of collapsing (sqrt(gR))"
+        "wall by gravity micro-bounces instead of collapsing (sqrt(gR)); at most a tenth "
+        "of the config's velocity scale, and > 0 where gravity holds disks on a wall "
+        "(0 turns the floor off: only with engine.tc > 0, or without gravity or walls)"
     )
     tc: float = Field(
         0.0, ge=0, description="TC-model time t_c (sqrt(R/g)); 0 disables it"
@@ -237,7 +248,11 @@ class EngineConfig(_Section):
     )
     jam_window: int = Field(1_000_000, ge=1000, description="collisions per jam check")
     debug: bool = Field(False, description="check the no-overlap invariant after each event")
-    overlap_tolerance: float = Field(1e-9, gt=0, description="allowed overlap in debug mode (R)")
+    overlap_tolerance: float = Field(
+        1e-9, gt=0, description="allowed overlap in debug mode (R), on top of what "
+        "round-off alone makes at the run's scales: 16 eps (X + V |t|), X the largest "
+        "coordinate, V the largest speed, t the time, eps = 2^-52 (docs: model, accuracy)"
+    )
     log_capacity: int = Field(65536, ge=1, description="collision-log buffer (records)")
     sort_interval: float = Field(
         100.0, ge=0, description="collisions per particle between re-orderings of the "
@@ -257,6 +272,12 @@ class RunConfig(_Section):
 
     collisions: int | None = Field(2_000_000, ge=0, description="collisions to simulate")
     time: float | None = Field(None, ge=0, description="simulated time, sqrt(R/g)")
+    max_velocity: float | None = Field(
+        1000.0, gt=0, description="stop the run (verdict \"accelerating, stopped\") once the "
+        "disks' root-mean-square speed exceeds this: a flow that accelerates without bound "
+        "has no steady state to measure (checked every 10^5 events, or 10 N); must exceed "
+        "the config's velocity scale; \"none\": no limit (sqrt(gR))"
+    )
 
 
 class MeasureConfig(_Section):
@@ -390,7 +411,63 @@ class Config(_Section):
         if s.kind != "couette" and self.walls.top is not None:
             raise ValueError(f"walls.top is for kind = 'couette' (kind is {s.kind!r})")
         self._check_lattice()
+        self._check_drive()
         return self
+
+    # -- what makes the run move ------------------------------------------------------
+    def velocity_scale(self) -> float:
+        """The velocity scale V the config sets (sqrt(gR)): the largest of sqrt(g R) (R the
+        disk radius; if there is gravity), the walls' speeds, the Lees-Edwards velocity
+        ``shear_rate x Ly`` and, except on a chute (whose flow gravity alone sets), the
+        initial velocities. 0 if nothing moves. What ``engine.v_min`` and
+        ``run.max_velocity`` are measured against."""
+        s, ini = self.system, self.initial
+        scales = [math.sqrt(s.g * self.particles.radius)] if s.g > 0 else []
+        scales.append(abs(self.walls.bottom.velocity))
+        if self.walls.top is not None:
+            scales.append(abs(self.walls.top.velocity))
+        if s.wall_speed is not None:
+            scales.append(abs(s.wall_speed))
+        if s.shear_rate is not None:
+            scales.append(abs(s.shear_rate) * self.box_size[1])
+        if s.kind != "chute":
+            scales += [ini.velocity, abs(ini.flow_velocity or 0.0)]
+        return max(scales)
+
+    def _check_drive(self) -> None:
+        s, e = self.system, self.engine
+        if s.kind == "chute" and s.g == 0:
+            raise ValueError(
+                f"system.gravity = {s.gravity}: a chute is driven by gravity alone (its floor "
+                "is at rest and its top open), so without it the disks fly off the floor and "
+                "never come back, and the run never ends; allowed: > 0 (default 1)")
+        walls = s.kind in ("chute", "couette")
+        inelastic = (self.collisions.restitution < 1 or self.walls.bottom.restitution < 1
+                     or (self.walls.top is not None and self.walls.top.restitution < 1))
+        if e.v_min == 0 and e.tc == 0 and walls and s.g > 0 and inelastic:
+            raise ValueError(
+                f"engine.v_min = {e.v_min}: with gravity holding the disks on a wall (a "
+                f"{s.kind}, system.gravity = {s.g:g}) and inelastic collisions, the collapse "
+                "guard is needed: a disk coming to rest on the floor bounces ever lower and "
+                "faster (inelastic collapse, then round-off chatter) and simulated time stops "
+                "advancing; allowed: > 0 (default 1e-3 sqrt(gR)); 0 only with the TC model "
+                "(engine.tc > 0) as the guard, or without gravity or walls")
+        v = self.velocity_scale()
+        if v > 0 and e.v_min > V_MIN_FRACTION * v:
+            raise ValueError(
+                f"engine.v_min = {e.v_min:g}: the collapse guard would rule the flow rather "
+                f"than guard it: every collision slower than it separates at {e.v_min:g}, "
+                f"and the config's velocity scale is only {v:.4g} sqrt(gR) ("
+                + ("sqrt(g R), " if s.g > 0 else "") + "walls, shear, initial velocities); "
+                f"allowed: 0 < v_min <= {V_MIN_FRACTION:g} x that = "
+                f"{V_MIN_FRACTION * v:.4g} (default 1e-3)")
+        mv = self.run.max_velocity
+        if mv is not None and v > 0 and mv <= v:
+            raise ValueError(
+                f"run.max_velocity = {mv:g}: the config itself moves the disks at up to "
+                f"{v:.4g} sqrt(gR) (its velocity scale: gravity, walls, shear, initial "
+                "velocities), so the run would stop as 'accelerating' at once; allowed: more "
+                f"than {v:.4g}, or \"none\" for no limit")
 
     # -- derived geometry -------------------------------------------------------------
     @property

@@ -78,7 +78,7 @@ from .simulation import Periodic, Simulation
 from .state import State
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "30a793a1d061c22b"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "5760c517cb0d318a"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",

@@ -27,7 +27,42 @@ from .state import State
 
 
 class SimulationError(RuntimeError):
-    """The run cannot go on (an invariant was violated, or time stopped advancing)."""
+    """The run cannot go on (an invariant was violated, or time stopped advancing).
+    ``verdict``: what the run's outcome is called where a run is summarized (``status.json``,
+    ``granflow info``), e.g. ``"jammed"``, ``"stalled"``, ``"accelerating, stopped"``;
+    None for an error that is no verdict on the flow."""
+
+    def __init__(self, message: str, verdict: str | None = None) -> None:
+        super().__init__(message)
+        self.verdict = verdict
+
+
+class RunawayFlow(SimulationError):
+    """The flow runs away: it accelerates without bound (``run.max_velocity``) or its bed
+    dilates into a gas gravity no longer holds. There is no steady state to measure."""
+
+
+#: The run's watchdog (:meth:`Simulation.run`) looks at the flow between chunks of the
+#: compiled loop, once at least this many events (or 10 N) have passed since it last did:
+#: no work in the event loop itself.
+WATCH_EVENTS = 100_000
+#: Time no longer advances ("stalled") when over a watch window the simulated time per
+#: event per disk falls below this fraction of the largest seen in an earlier window (the
+#: mean free time the flow had) ...
+STALL_FRACTION = 1e-6
+#: The runaway checks (``run.max_velocity``, :data:`RUNAWAY_DEPTHS`) also look once this
+#: many time scales R / V of simulated time have passed (a dilute gas has few events).
+WATCH_TIME = 10.0
+#: ... or below this fraction of the config's time scale R / V
+#: (:meth:`~granflow.config.Config.velocity_scale`): at that pace one unit of time takes
+#: 10^9 events per disk, hours to days of wall time for a single disk.
+STALL_TIME_SCALE = 1e-9
+#: A chute's bed has become a runaway gas when the mean height of the disks above the
+#: floor exceeds this many times its depth at a solid fraction of 1 (N pi R^2 / L: 12.6 R
+#: in the base case): a steady flow, even a dilute one, keeps its centre of mass within a
+#: few tens of that depth, and depth profiles up to such heights would need millions of
+#: strips (``v_min = 100`` once took 9 GB to post-process).
+RUNAWAY_DEPTHS = 1000.0
 
 
 class _CompileClock:
@@ -205,10 +240,14 @@ class Simulation:
         core.initialize(self.state, self.engine)
         ov = core.max_overlap(self.state, self.engine)
         if ov > e.overlap_tolerance:
-            raise ValueError(
-                f"state: disks overlap each other or a wall by up to {ov:.3g} R at the start "
-                f"(allowed: engine.overlap_tolerance = {e.overlap_tolerance:g} R)"
-            )
+            allowed = self.overlap_allowed()
+            if ov > allowed:
+                raise ValueError(
+                    f"state: disks overlap each other or a wall by up to {ov:.3g} R at the "
+                    f"start (allowed: engine.overlap_tolerance = {e.overlap_tolerance:g} R, "
+                    f"plus {allowed - e.overlap_tolerance:.3g} R of round-off at this "
+                    "state's scales)"
+                )
         self._log = np.zeros((0, L.N_LOG))
         n = self.state.n
         self._sort_every = (max(1, round(e.sort_interval * n))
@@ -216,6 +255,14 @@ class Simulation:
         self._attached: list[_Attached] = []
         self.wall_seconds = 0.0
         self._jam_mark = (0, 0)  # (collisions, floored collisions) at the window start
+        # the watchdog (see _watch): (events, time) at the start of its window, and the
+        # largest simulated time per event per disk of an earlier window
+        self._watch_mark: tuple[int, float] | None = None
+        self._tau_ref = 0.0
+        self._runaway_t = self.state.time  # when the runaway checks last looked
+        v = self.config.velocity_scale()
+        #: the config's time scale R / V (0 if nothing sets a velocity scale)
+        self._time_scale = float(self.state.radius.max()) / v if v > 0 else 0.0
         #: wall seconds of this process's event loop (``run`` calls, compilation left
         #: out), and the collisions and events it did: what the rates are of
         self.loop_seconds = 0.0
@@ -299,7 +346,7 @@ class Simulation:
 
             t_end = t + time;  c_end = collisions so far + collisions
             while t < t_end and c < c_end:
-                t_stop = min(t_end, earliest time trigger)
+                t_stop = min(t_end, earliest time trigger, next runaway check)
                 c_stop = min(c_end, earliest collision trigger)
                 run the compiled event loop until t_stop, c_stop, the collision log is
                     full, or chunk_events events
@@ -307,6 +354,10 @@ class Simulation:
                 if c is a re-ordering count (0, k, 2k, ...: k = engine.sort_interval x N,
                         large systems; the one at 0 before the first event):
                     re-order the particles in memory by cell; tell the observers
+                the watchdog: raise if the flow jammed (engine.jam_window), if simulated
+                    time (nearly) stopped advancing, or if the flow runs away
+                    (run.max_velocity; a chute's bed dilated into a gas); its windows
+                    are >= 10^5 events (or 10 N) and, for the runaway, 10 R/V of time
                 fire every observer whose trigger is due, in the order attached
                 call progress(...) if progress_interval wall seconds have passed
 
@@ -333,7 +384,7 @@ class Simulation:
                 and eng.counters[L.C_STALE] == 0):
             self._reorder()  # the re-ordering at count 0, before anything has happened
         while st.time < t_end and self.collisions < c_end:
-            t_stop = min([t_end] + [a.next_time for a in self._attached])
+            t_stop = min([t_end, self._runaway_due()] + [a.next_time for a in self._attached])
             c_sort = self._next_sort()
             c_stop = min([c_end, c_sort] + [a.next_count for a in self._attached])
             t_before = st.time
@@ -344,10 +395,12 @@ class Simulation:
             if self.collisions >= c_sort:  # before the observers: they see the new order
                 self._reorder()
             if code == 4:
+                tol = self.config.engine.overlap_tolerance
                 raise SimulationError(
                     f"overlap invariant violated at t = {st.time:.17g}: largest overlap "
                     f"{eng.diag[L.D_MAX_OVERLAP]:.3e} R > engine.overlap_tolerance = "
-                    f"{self.config.engine.overlap_tolerance:g} R"
+                    f"{tol:g} R + {self.overlap_allowed() - tol:.3e} R of round-off at the "
+                    "run's scales (see Simulation.overlap_allowed)"
                 )
             if code == 5 or (code == 2 and st.time == t_before
                               and eng.counters[L.C_EVENTS] > ev_before):
@@ -355,9 +408,10 @@ class Simulation:
                     f"simulated time stopped advancing at t = {st.time:.17g} "
                     f"(inelastic collapse); raise engine.v_min (now "
                     f"{self.config.engine.v_min:g}) or engine.tc (now "
-                    f"{self.config.engine.tc:g})"
+                    f"{self.config.engine.tc:g})", verdict="stalled"
                 )
             self._check_jam()
+            self._watch()
             for a in self._attached:
                 if st.time >= a.next_time or self.collisions >= a.next_count:
                     a.observer.fire(self)
@@ -395,8 +449,89 @@ class Simulation:
                 f"{done} collisions were slower than engine.v_min = {e.v_min:g} (a crystal, or "
                 f"a row of disks spanning the period: L = {self.boundary.lx:g} R holds "
                 f"{self.boundary.lx / (2 * float(self.state.radius.max())):.3g} diameters). "
-                "Simulated time is barely advancing; set engine.jam_fraction = 1 to go on."
+                "Simulated time is barely advancing; set engine.jam_fraction = 1 to go on.",
+                verdict="jammed",
             )
+
+    def _watch(self) -> None:
+        """The watchdog, between chunks of the compiled loop, once a window of at least
+        :data:`WATCH_EVENTS` (or 10 N) events has passed: raise :class:`SimulationError`
+        if simulated time has (nearly) stopped advancing, :class:`RunawayFlow` if the flow
+        runs away. Reads the counters and the state; changes nothing."""
+        ev = int(self.engine.counters[L.C_EVENTS])
+        t = self.state.time
+        if self._watch_mark is None:  # the first window starts here (a resumed run too)
+            self._watch_mark = (ev, t)
+            return
+        ev0, t0 = self._watch_mark
+        n = self.state.n
+        done = ev - ev0
+        scale = self._time_scale
+        if done < max(WATCH_EVENTS, 10 * n):
+            # a dilute flow has few events per unit time: look for a runaway every
+            # WATCH_TIME time scales as well
+            if t >= self._runaway_due():
+                self._check_runaway()
+            return
+        self._watch_mark = (ev, t)
+        tau = (t - t0) * n / done  # simulated time per event per disk in this window
+        floor = max(STALL_FRACTION * self._tau_ref, STALL_TIME_SCALE * scale)
+        if tau < floor:
+            e = self.config.engine
+            ref = (f"{tau / self._tau_ref:.3g} of the {self._tau_ref:.3g} an earlier window "
+                   "had" if self._tau_ref > 0 and STALL_FRACTION * self._tau_ref >= floor
+                   else f"{tau / scale:.3g} of the config's time scale R/V = {scale:.3g}")
+            raise SimulationError(
+                f"simulated time stopped advancing at t = {t:.17g}: the last {done:,d} events "
+                f"moved it by {t - t0:.3g} sqrt(R/g), {tau:.3g} per event per disk, {ref} "
+                f"(disks chattering in contact: inelastic collapse, which the velocity floor "
+                f"engine.v_min = {e.v_min:g} is too small to stop); raise engine.v_min "
+                f"(default 1e-3) or engine.tc (now {e.tc:g})", verdict="stalled")
+        self._tau_ref = max(self._tau_ref, tau)
+        self._check_runaway()
+
+    def _runaway_due(self) -> float:
+        """When the runaway checks look next at the latest (simulated time)."""
+        return self._runaway_t + WATCH_TIME * (self._time_scale or 1.0)
+
+    def _check_runaway(self) -> None:
+        """Raise :class:`RunawayFlow` if the disks' root-mean-square speed exceeds
+        ``run.max_velocity``, or a chute's bed has become a gas gravity no longer holds
+        (mean height above the floor over :data:`RUNAWAY_DEPTHS` depths)."""
+        st = self.state
+        self._runaway_t = st.time
+        cfg = self.config
+        s = cfg.system
+        mv = cfg.run.max_velocity
+        if mv is None and s.kind != "chute":
+            return
+        gx, gy = st.gravity
+        pos, vel = L.synchronized(st.time, st.pos, st.vel, st.tref, gx, gy)
+        rms = math.sqrt(float(np.mean(np.sum(vel * vel, axis=1))))
+        u = float(np.mean(vel[:, 0]))
+        where = f"at t = {st.time:.6g} ({self.collisions:,d} collisions)"
+        steep = ("a steeper chute than its dissipation can hold: lower system.angle (now "
+                 f"{s.angle:g}) or collisions.restitution (now {cfg.collisions.restitution:g})"
+                 if s.kind == "chute" else "energy pumped in without bound")
+        if mv is not None and rms > mv:
+            raise RunawayFlow(
+                f"accelerating, stopped {where}: the disks' root-mean-square speed is "
+                f"{rms:.4g} sqrt(gR) (mean u {u:.4g}), over run.max_velocity = {mv:g}. The "
+                f"flow accelerates without bound ({steep}) and has no steady state to "
+                "measure; raise run.max_velocity (or \"none\") to let it run on",
+                verdict="accelerating, stopped")
+        if s.kind == "chute":
+            r = st.radius
+            depth = max(float(np.sum(np.pi * r * r)) / self.boundary.lx, 2 * float(r.max()))
+            h = float(np.mean(pos[:, 1]))
+            if h > RUNAWAY_DEPTHS * depth:
+                raise RunawayFlow(
+                    f"runaway gas, stopped {where}: the disks' mean height above the floor "
+                    f"is {h:.4g} R, {h / depth:.3g} times the bed's depth ({depth:.3g} R at "
+                    f"a solid fraction of 1), root-mean-square speed {rms:.4g} sqrt(gR): "
+                    f"gravity no longer holds the bed ({steep}, or engine.v_min = "
+                    f"{cfg.engine.v_min:g} pumping energy in); no steady state to measure",
+                    verdict="runaway gas, stopped")
 
     def _progress(self, wall0, now, c0, c_end, t_end, time, comp0) -> Progress:
         done_c = self.collisions - c0
@@ -444,6 +579,16 @@ class Simulation:
     def max_overlap(self) -> float:
         """Largest overlap between disks, or of a disk into a wall, now (R)."""
         return core.max_overlap(self.state, self.engine)
+
+    def overlap_allowed(self) -> float:
+        """The largest overlap debug mode (``engine.debug``) allows now (R):
+        ``engine.overlap_tolerance`` plus what double-precision round-off alone can make
+        at the run's scales, ``16 eps (X + V |t|)`` with ``eps = 2^-52``, X the largest
+        coordinate and V the largest speed of any disk, t the time
+        (:func:`granflow.engine.loop.roundoff_allowance`): a prediction's round-off
+        grows with the coordinates and with the speed times the time."""
+        return self.config.engine.overlap_tolerance + core.roundoff_allowance(self.state,
+                                                                              self.engine)
 
     def summary(self) -> dict[str, Any]:
         """Whole-run scalars for ``summary.json``."""

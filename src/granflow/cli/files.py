@@ -175,6 +175,8 @@ def run_info(directory: Path) -> dict[str, Any]:
     info["status"] = _status(d, rs, ck, summary, cfg, complete)
     if summary is not None and "steady_state" in summary:
         info["steady_state"] = summary["steady_state"]
+    elif rs.get("state") == "failed" and rs.get("verdict"):
+        info["steady_state"] = rs["verdict"]  # e.g. "accelerating, stopped", "jammed"
     tp = trajectory_path(d)
     if tp is not None:
         try:

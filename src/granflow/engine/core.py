@@ -178,3 +178,10 @@ def max_overlap(state, eng: EngineArrays) -> float:
     """Largest pair overlap or wall penetration now (R); negative if nothing touches."""
     return float(L.max_overlap(state.time, state.pos, state.vel, state.radius, state.tref,
                                eng.cell, eng.head, eng.nxt, eng.geom_f, eng.geom_i, eng.walls))
+
+
+def roundoff_allowance(state, eng: EngineArrays) -> float:
+    """The overlap round-off alone can make now (R), which debug mode allows on top of
+    ``engine.overlap_tolerance`` (:func:`granflow.engine.loop.roundoff_allowance`)."""
+    gx, gy = float(eng.geom_f[L.G_GX]), float(eng.geom_f[L.G_GY])
+    return float(L.roundoff_allowance(state.time, state.pos, state.vel, state.tref, gx, gy))

@@ -574,6 +574,33 @@ def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
     queue_build(ev_time, qt, qi)
 
 
+#: Debug mode allows an overlap of ``engine.overlap_tolerance`` plus this many units of
+#: double-precision round-off at the run's scales (:func:`roundoff_allowance`).
+ROUNDOFF_ULPS = 16.0
+EPS = 2.0**-52
+
+
+@njit(**KERNEL)
+def roundoff_allowance(t, pos, vel, tref, gx, gy):
+    """How far round-off alone can make two disks that the engine brought into contact at
+    time ``t`` overlap (R): ``ROUNDOFF_ULPS x eps x (X + V |t|)`` with ``eps = 2^-52``, X
+    the largest coordinate and V the largest speed of any disk at ``t``.
+
+    Why: a contact is exact up to the rounding of the numbers it is computed from. A
+    coordinate of size X is known to ``eps X`` (a fast chute's disks, whose x follows
+    the flow's cell grid, reach 10^7 R), and the event time ``t`` to ``eps |t|``, which
+    at a closing speed of up to 2 V misplaces the contact by ``2 V eps |t|`` (u ~ 2000
+    sqrt(gR) at t ~ 10^4 sqrt(R/g): 10^-8 R). Each of the dozen roundings of a
+    prediction and a collision adds its share: 16 units leaves room for them."""
+    x = 0.0
+    v = 0.0
+    for i in range(pos.shape[0]):
+        xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
+        x = max(x, abs(xi), abs(yi))
+        v = max(v, math.sqrt(vxi * vxi + vyi * vyi))
+    return ROUNDOFF_ULPS * EPS * (x + v * abs(t))
+
+
 @njit(**KERNEL)
 def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls):
     """Largest overlap ``(R_i + R_j) - |r_ij|`` (and wall penetration) at time ``t``, in R.
@@ -941,7 +968,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
             if ov > diag[D_MAX_OVERLAP]:
                 diag[D_MAX_OVERLAP] = ov
-            if ov > tol:
+            # the allowance for round-off is only worked out when it is needed
+            if ov > tol and ov > tol + roundoff_allowance(te, pos, vel, tref, gx, gy):
                 counters[C_OVERLAP] += 1
                 return 4
 

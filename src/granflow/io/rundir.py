@@ -375,9 +375,10 @@ class RunRecord:
         try:
             text, hint = self._report(err, state)
             write_text_atomic(self.dir / ERROR, text)
+            verdict = getattr(err, "verdict", None)
             self._write(state, error=_error_line(err), hint=hint,
                         **({"signal": err.signal_name} if hasattr(err, "signal_name")
-                           else {}))
+                           else {}), **({"verdict": verdict} if verdict else {}))
         except Exception:  # noqa: BLE001 - never hide the run's own error
             pass
         return False
@@ -397,7 +398,9 @@ class RunRecord:
         d = str(self.dir)
         ck = self._checkpoint()
         w = self._where()
+        verdict = getattr(err, "verdict", None)
         lines = [f"granflow {self.command} {state}: {_error_line(err)}", "",
+                 *([f"verdict    {verdict}"] if verdict else []),
                  f"when       {_now()}, {time.monotonic() - self._t0:.1f} s after the "
                  f"{self.command} started (pid {os.getpid()} on {socket.gethostname()})"]
         if w:

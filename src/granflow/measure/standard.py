@@ -67,7 +67,7 @@ from .steady import FlowSeries, SteadyState
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _scratch_len
 
-_COMPILED_DEPS = "32c7a6a4d9138864"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "edf109bac5bfe2af"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]

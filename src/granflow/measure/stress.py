@@ -71,7 +71,7 @@ from .errors import BlockAccumulator, NotComputedError
 from .profiles import _duplicate, _max_height, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 
-_COMPILED_DEPS = "5868f38b43d75cb0"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "3f7d4009dd255f47"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 

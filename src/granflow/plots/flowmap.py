@@ -5,7 +5,9 @@ Verdicts come from the runs' summaries (key ``steady_state``: steady / accelerat
 decelerating / arrested; anything else or missing is ``unknown``). A run whose mean
 velocity is below ``arrested_below`` (default 0.01 sqrt(gR)) in magnitude is ``arrested``
 whatever its summary says, and so is a run the engine stopped because the flow jammed
-(``SimulationError: the flow jammed ...``: a crystal at rest on the floor). Replicates
+(``SimulationError: the flow jammed ...``: a crystal at rest on the floor); a run the
+engine stopped because the flow ran away (``RunawayFlow: accelerating, stopped ...``,
+``run.max_velocity``, or ``runaway gas, stopped``) is ``accelerating``. Replicates
 (the ``seed`` axis) are pooled: a cell shows the majority verdict (with the agreement,
 e.g. ``2/3``, when not unanimous) and the mean of the numbers. Any other axis must be
 fixed with ``at={"rows": 10}``.
@@ -45,6 +47,9 @@ HOLDUP_KEYS = ("holdup", "mass_holdup", "holdup_mass", "mass_per_length")
 REPLICATE_DIMS = ("seed",)
 #: a failed run whose error contains this stopped because the flow jammed: arrested
 JAM_ERROR = "the flow jammed"
+#: a failed run whose error contains one of these was stopped by the watchdog because the
+#: flow ran away (``run.max_velocity``, a chute's bed dilated into a gas): accelerating
+RUNAWAY_ERRORS = ("accelerating, stopped", "runaway gas, stopped")
 _UNITS = {"system.angle": "deg", "system.length": "R", "system.height": "R",
           "walls.bottom.velocity": "sqrt(gR)", "engine.v_min": "sqrt(gR)"}
 
@@ -131,9 +136,11 @@ def run_verdicts(ds, velocity=None, arrested_below: float = 0.01):
     out = np.empty(status.shape, dtype=object)
     for idx in np.ndindex(status.shape):
         if status[idx] != "done":
-            jammed = (status[idx] == "failed" and errors is not None
-                      and JAM_ERROR in str(errors[idx]))
-            out[idx] = "arrested" if jammed else NO_DATA
+            failed = status[idx] == "failed" and errors is not None
+            err = str(errors[idx]) if failed else ""
+            out[idx] = ("arrested" if failed and JAM_ERROR in err else
+                        "accelerating" if failed and any(w in err for w in RUNAWAY_ERRORS)
+                        else NO_DATA)
             continue
         v = normalize_verdict(raw[idx] if raw is not None else None)
         if np.isfinite(vel[idx]) and abs(vel[idx]) < arrested_below:
