@@ -50,7 +50,7 @@ def test_a_velocity_floor_of_zero_stays_allowed_without_gravity_or_walls():
 @pytest.mark.parametrize("v_min", [100.0, 0.2])
 def test_a_velocity_floor_that_would_rule_the_flow_is_refused(v_min):
     msg = error_of({"engine": {"v_min": v_min}})
-    for w in (f"engine.v_min = {v_min:g}", "velocity scale is only 1 sqrt(gR)",
+    for w in (f"engine.v_min = {v_min:g}", "velocity scale is only 1 sqrt(gR) (sqrt(g R))",
               "allowed: 0 < v_min <= 0.1"):
         assert w in msg, (w, msg)
 

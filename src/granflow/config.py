@@ -268,7 +268,9 @@ class EngineConfig(_Section):
 
 class RunConfig(_Section):
     """How long ``granflow run`` runs: ``collisions`` (pair + wall) and/or simulated
-    ``time`` (whichever comes first)."""
+    ``time`` (whichever comes first). A flow that accelerates past ``max_velocity``
+    stops any run early (:class:`~granflow.simulation.RunawayFlow`, verdict
+    "accelerating, stopped")."""
 
     collisions: int | None = Field(2_000_000, ge=0, description="collisions to simulate")
     time: float | None = Field(None, ge=0, description="simulated time, sqrt(R/g)")
@@ -421,18 +423,29 @@ class Config(_Section):
         ``shear_rate x Ly`` and, except on a chute (whose flow gravity alone sets), the
         initial velocities. 0 if nothing moves. What ``engine.v_min`` and
         ``run.max_velocity`` are measured against."""
+        return max(self._velocity_scales().values())
+
+    def _velocity_scales(self) -> dict[str, float]:
+        """What sets the velocity scale, by name (see :meth:`velocity_scale`)."""
         s, ini = self.system, self.initial
-        scales = [math.sqrt(s.g * self.particles.radius)] if s.g > 0 else []
-        scales.append(abs(self.walls.bottom.velocity))
+        scales = {"sqrt(g R)": math.sqrt(s.g * self.particles.radius) if s.g > 0 else 0.0,
+                  "walls.bottom.velocity": abs(self.walls.bottom.velocity)}
         if self.walls.top is not None:
-            scales.append(abs(self.walls.top.velocity))
+            scales["walls.top.velocity"] = abs(self.walls.top.velocity)
         if s.wall_speed is not None:
-            scales.append(abs(s.wall_speed))
+            scales["system.wall_speed"] = abs(s.wall_speed)
         if s.shear_rate is not None:
-            scales.append(abs(s.shear_rate) * self.box_size[1])
+            scales["shear_rate x height"] = abs(s.shear_rate) * self.box_size[1]
         if s.kind != "chute":
-            scales += [ini.velocity, abs(ini.flow_velocity or 0.0)]
-        return max(scales)
+            scales["initial.velocity"] = ini.velocity
+            scales["initial.flow_velocity"] = abs(ini.flow_velocity or 0.0)
+        return scales
+
+    def _velocity_scale_text(self) -> str:
+        """``"1 sqrt(gR) (sqrt(g R))"``: the scale and what sets it."""
+        scales = self._velocity_scales()
+        v = max(scales.values())
+        return f"{v:.4g} sqrt(gR) ({', '.join(k for k, x in scales.items() if x == v)})"
 
     def _check_drive(self) -> None:
         s, e = self.system, self.engine
@@ -457,16 +470,15 @@ class Config(_Section):
             raise ValueError(
                 f"engine.v_min = {e.v_min:g}: the collapse guard would rule the flow rather "
                 f"than guard it: every collision slower than it separates at {e.v_min:g}, "
-                f"and the config's velocity scale is only {v:.4g} sqrt(gR) ("
-                + ("sqrt(g R), " if s.g > 0 else "") + "walls, shear, initial velocities); "
+                f"and the config's velocity scale is only {self._velocity_scale_text()}; "
                 f"allowed: 0 < v_min <= {V_MIN_FRACTION:g} x that = "
                 f"{V_MIN_FRACTION * v:.4g} (default 1e-3)")
         mv = self.run.max_velocity
         if mv is not None and v > 0 and mv <= v:
             raise ValueError(
                 f"run.max_velocity = {mv:g}: the config itself moves the disks at up to "
-                f"{v:.4g} sqrt(gR) (its velocity scale: gravity, walls, shear, initial "
-                "velocities), so the run would stop as 'accelerating' at once; allowed: more "
+                f"{self._velocity_scale_text()}, its velocity scale, so the run would stop "
+                "as 'accelerating' at once; allowed: more "
                 f"than {v:.4g}, or \"none\" for no limit")
 
     # -- derived geometry -------------------------------------------------------------
