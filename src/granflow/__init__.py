@@ -11,7 +11,14 @@ computer simulations", J. Appl. Mech. 52, 172. Units: R, m, sqrt(gR), sqrt(R/g).
 """
 
 from .config import Config, ConfigError
-from .simulation import EveryCollisions, Periodic, Progress, Simulation, SimulationError
+from .simulation import (
+    EveryCollisions,
+    Periodic,
+    Progress,
+    RunawayFlow,
+    Simulation,
+    SimulationError,
+)
 from .state import State
 
 __all__ = [
@@ -20,6 +27,7 @@ __all__ = [
     "EveryCollisions",
     "Periodic",
     "Progress",
+    "RunawayFlow",
     "Simulation",
     "SimulationError",
     "State",
