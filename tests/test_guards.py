@@ -125,6 +125,22 @@ def test_a_flowing_chute_is_left_alone_by_the_watchdog():
     assert sim.collisions == 300_000
 
 
+def test_where_the_watchdog_looks_changes_no_trajectory(monkeypatch):
+    """The runaway checks cut the compiled loop's chunks in time; where a chunk ends must
+    not change a bit of the run."""
+    import granflow.simulation as S
+
+    a = Simulation(Config())
+    a.run(collisions=50_000)
+    monkeypatch.setattr(S, "WATCH_TIME", 0.01)  # a look every 0.01 sqrt(R/g): ~4000 cuts
+    b = Simulation(Config())
+    b.run(collisions=50_000)
+    assert a.state.time == b.state.time
+    np.testing.assert_array_equal(a.state.positions, b.state.positions)
+    np.testing.assert_array_equal(a.state.velocities, b.state.velocities)
+    np.testing.assert_array_equal(a.state.spin, b.state.spin)
+
+
 def _accelerating() -> Config:
     # 45 deg, eps_p = 0.9: the bed turns into a gas that accelerates without bound
     return Config(system={"angle": 45.0}, collisions={"restitution": 0.9},
@@ -251,3 +267,14 @@ def test_a_sweep_run_the_watchdog_stopped_as_runaway_maps_as_accelerating():
     ds = xr.Dataset({"status": status, "error": (("angle",), errors)})
     verdicts = run_verdicts(ds, xr.full_like(status, np.nan, dtype=float))
     assert list(verdicts.values) == ["accelerating", "accelerating", "arrested", NO_DATA]
+
+
+def test_a_verdict_survives_the_trip_to_another_process():
+    import pickle
+
+    from granflow.simulation import RunawayFlow
+
+    err = pickle.loads(pickle.dumps(RunawayFlow("accelerating, stopped at t = 80",
+                                                verdict="accelerating, stopped")))
+    assert type(err) is RunawayFlow and err.verdict == "accelerating, stopped"
+    assert str(err) == "accelerating, stopped at t = 80"

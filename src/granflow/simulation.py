@@ -36,6 +36,9 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.verdict = verdict
 
+    def __reduce__(self):  # keep the verdict across processes (a sweep's workers)
+        return (type(self), (str(self), self.verdict))
+
 
 class RunawayFlow(SimulationError):
     """The flow runs away: it accelerates without bound (``run.max_velocity``) or its bed
@@ -50,13 +53,13 @@ WATCH_EVENTS = 100_000
 #: event per disk falls below this fraction of the largest seen in an earlier window (the
 #: mean free time the flow had) ...
 STALL_FRACTION = 1e-6
-#: The runaway checks (``run.max_velocity``, :data:`RUNAWAY_DEPTHS`) also look once this
-#: many time scales R / V of simulated time have passed (a dilute gas has few events).
-WATCH_TIME = 10.0
 #: ... or below this fraction of the config's time scale R / V
 #: (:meth:`~granflow.config.Config.velocity_scale`): at that pace one unit of time takes
 #: 10^9 events per disk, hours to days of wall time for a single disk.
 STALL_TIME_SCALE = 1e-9
+#: The runaway checks (``run.max_velocity``, :data:`RUNAWAY_DEPTHS`) also look once this
+#: many time scales R / V of simulated time have passed (a dilute gas has few events).
+WATCH_TIME = 10.0
 #: A chute's bed has become a runaway gas when the mean height of the disks above the
 #: floor exceeds this many times its depth at a solid fraction of 1 (N pi R^2 / L: 12.6 R
 #: in the base case): a steady flow, even a dilute one, keeps its centre of mass within a
