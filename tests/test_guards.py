@@ -180,6 +180,10 @@ def test_a_stopped_run_shows_its_verdict_in_the_run_directory(tmp_path):
     first, _, rest = text.partition("\n")
     assert "accelerating, stopped" in first
     assert "verdict    accelerating, stopped" in rest
+    # an outcome of the flow, not a bug: no traceback; the last line is the error (what a
+    # sweep reports, and what its flow map reads)
+    assert "Traceback" not in text
+    assert text.strip().splitlines()[-1].startswith("RunawayFlow: accelerating, stopped")
     assert run_info(tmp_path)["steady_state"] == "accelerating, stopped"
 
 

@@ -417,9 +417,14 @@ class RunRecord:
                                                     else ""))
         hint = _hint(err, d, resumable=ck is not None and not ck.get("complete"),
                      command=self.command)
-        lines += [f"what to do {hint}", "", "traceback (the last line is the error):",
-                  "".join(traceback.format_exception(type(err), err, err.__traceback__))
-                  .rstrip()]
+        lines.append(f"what to do {hint}")
+        if verdict:  # an outcome of the flow the watchdog named, not a bug: no traceback
+            lines += ["", f"outcome ({verdict}; the last line is the error):",
+                      _error_line(err)]
+        else:
+            lines += ["", "traceback (the last line is the error):",
+                      "".join(traceback.format_exception(type(err), err, err.__traceback__))
+                      .rstrip()]
         return "\n".join(lines) + "\n", hint
 
 
