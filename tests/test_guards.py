@@ -79,9 +79,14 @@ def test_a_chute_without_gravity_is_refused(gravity):
 
 
 def test_a_max_velocity_the_config_itself_reaches_is_refused():
-    msg = error_of({"run": {"max_velocity": 0.5}})
-    for w in ("run.max_velocity = 0.5", "at once", "more than 1", '"none"'):
+    # the base case starts at u = 5 +- 3 (a chute's scale sqrt(gR) is only 1)
+    msg = error_of({"run": {"max_velocity": 10.0}})
+    for w in ("run.max_velocity = 10", "at the start", "at once", "more than 11", '"none"'):
         assert w in msg, (w, msg)
+    msg = error_of({"run": {"max_velocity": 0.5}, "initial": {"velocity": 0.0,
+                                                               "flow_velocity": 0.0}})
+    assert "(sqrt(g R)), its velocity scale" in msg and "more than 1" in msg
+    Config(run={"max_velocity": 12.0})
     assert Config(run={"max_velocity": None}).run.max_velocity is None
     assert Config().run.max_velocity == 1000.0
 

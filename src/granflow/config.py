@@ -277,8 +277,9 @@ class RunConfig(_Section):
     max_velocity: float | None = Field(
         1000.0, gt=0, description="stop the run (verdict \"accelerating, stopped\") once the "
         "disks' root-mean-square speed exceeds this: a flow that accelerates without bound "
-        "has no steady state to measure (checked every 10^5 events, or 10 N); must exceed "
-        "the config's velocity scale; \"none\": no limit (sqrt(gR))"
+        "has no steady state to measure (checked every 10^5 events, or 10 N, and every "
+        "10 R/V of time); must exceed the config's velocity scale V and the start's "
+        "speeds; \"none\": no limit (sqrt(gR))"
     )
 
 
@@ -474,12 +475,18 @@ class Config(_Section):
                 f"allowed: 0 < v_min <= {V_MIN_FRACTION:g} x that = "
                 f"{V_MIN_FRACTION * v:.4g} (default 1e-3)")
         mv = self.run.max_velocity
-        if mv is not None and v > 0 and mv <= v:
+        ini = self.initial
+        u0 = ini.flow_velocity if ini.flow_velocity is not None else (
+            5.0 if s.kind == "chute" else 0.0)  # as granflow.initial starts it
+        start = abs(u0) + 2 * ini.velocity  # the start's speeds, a chute's included
+        if mv is not None and mv <= max(v, start):
+            what = (f"{self._velocity_scale_text()}, its velocity scale" if v >= start else
+                    f"{start:.4g} sqrt(gR) at the start (|initial.flow_velocity| + 2 x "
+                    "initial.velocity)")
             raise ValueError(
                 f"run.max_velocity = {mv:g}: the config itself moves the disks at up to "
-                f"{self._velocity_scale_text()}, its velocity scale, so the run would stop "
-                "as 'accelerating' at once; allowed: more "
-                f"than {v:.4g}, or \"none\" for no limit")
+                f"{what}, so the run would stop as 'accelerating' at once; allowed: more "
+                f"than {max(v, start):.4g}, or \"none\" for no limit")
 
     # -- derived geometry -------------------------------------------------------------
     @property
