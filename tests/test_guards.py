@@ -287,3 +287,22 @@ def test_a_verdict_survives_the_trip_to_another_process():
                                                 verdict="accelerating, stopped")))
     assert type(err) is RunawayFlow and err.verdict == "accelerating, stopped"
     assert str(err) == "accelerating, stopped at t = 80"
+
+
+def test_a_resumed_run_has_the_watchdog_of_the_uninterrupted_one(tmp_path):
+    from granflow.io.checkpoint import config_hash, read_checkpoint, save_checkpoint
+
+    a = Simulation(Config())
+    a.run(collisions=250_000)  # two stall windows and many runaway looks
+    assert a._watch_mark is not None and a._tau_ref > 0
+    save_checkpoint(tmp_path / "c.h5", a)
+    b = read_checkpoint(tmp_path / "c.h5").simulation()
+    for k in ("_watch_mark", "_tau_ref", "_runaway_t"):
+        assert getattr(b, k) == getattr(a, k), k
+    a.run(collisions=100_000)
+    b.run(collisions=100_000)
+    np.testing.assert_array_equal(a.state.positions, b.state.positions)
+    assert (a._watch_mark, a._tau_ref, a._runaway_t) == (b._watch_mark, b._tau_ref, b._runaway_t)
+    # the limit changes only whether a run stops early: a checkpoint written before
+    # run.max_velocity existed (or with another value) still belongs to its run
+    assert config_hash(Config()) == config_hash(Config(run={"max_velocity": None}))

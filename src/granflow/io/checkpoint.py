@@ -109,9 +109,15 @@ STATE_FIELDS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "t
 OPTIONAL_STATE = ("tag",)
 #: Python-level attributes of a :class:`Simulation` (besides ``wall_seconds``) that carry
 #: run state; saved as JSON in the ``sim_attrs`` attribute when present.
-SIM_ATTRS = ("_jam_mark",)
+#: (the jam check's window; the watchdog's window, reference pace and last look, so that
+#: a resumed run's watchdog looks when and as the uninterrupted run's does)
+SIM_ATTRS = ("_jam_mark", "_watch_mark", "_tau_ref", "_runaway_t")
 #: Config sections that do not change the trajectory, left out of :func:`config_hash`.
 UNHASHED_SECTIONS = ("output",)
+#: Config fields (section, name) that do not change the trajectory either (only whether
+#: the run stops early), left out of :func:`config_hash` too: a checkpoint written before
+#: they existed still belongs to its run.
+UNHASHED_FIELDS = (("run", "max_velocity"),)
 
 
 class CheckpointError(OSError):
@@ -121,11 +127,14 @@ class CheckpointError(OSError):
 
 # --------------------------------------------------------------------------- helpers
 def config_hash(config: Config) -> str:
-    """SHA-256 of the resolved config without the ``output`` section (which does not change
-    the trajectory): two configs with the same hash simulate the same run."""
+    """SHA-256 of the resolved config without the ``output`` section and
+    :data:`UNHASHED_FIELDS` (which do not change the trajectory): two configs with the
+    same hash simulate the same run."""
     d = config.model_dump(mode="python")
     for k in UNHASHED_SECTIONS:
         d.pop(k, None)
+    for sec, k in UNHASHED_FIELDS:
+        d.get(sec, {}).pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
