@@ -51,7 +51,7 @@ class RunawayFlow(SimulationError):
 WATCH_EVENTS = 100_000
 #: Time no longer advances ("stalled") when over a watch window the simulated time per
 #: event per disk falls below this fraction of the largest seen in an earlier window (the
-#: mean free time the flow had) ...
+#: mean free time the flow had; at most the time scale R / V) ...
 STALL_FRACTION = 1e-6
 #: ... or below this fraction of the config's time scale R / V
 #: (:meth:`~granflow.config.Config.velocity_scale`): at that pace one unit of time takes
@@ -478,11 +478,14 @@ class Simulation:
             return
         self._watch_mark = (ev, t)
         tau = (t - t0) * n / done  # simulated time per event per disk in this window
-        floor = max(STALL_FRACTION * self._tau_ref, STALL_TIME_SCALE * scale)
+        # the earlier pace, but no slower than the time scale: a flow started (nearly) at
+        # rest and then driven hard (a cold Couette cell, say) speeds up legitimately
+        ref_tau = min(self._tau_ref, scale) if scale > 0 else self._tau_ref
+        floor = max(STALL_FRACTION * ref_tau, STALL_TIME_SCALE * scale)
         if tau < floor:
             e = self.config.engine
-            ref = (f"{tau / self._tau_ref:.3g} of the {self._tau_ref:.3g} an earlier window "
-                   "had" if self._tau_ref > 0 and STALL_FRACTION * self._tau_ref >= floor
+            ref = (f"{tau / ref_tau:.3g} of the {ref_tau:.3g} an earlier window had"
+                   if ref_tau > 0 and STALL_FRACTION * ref_tau >= floor
                    else f"{tau / scale:.3g} of the config's time scale R/V = {scale:.3g}")
             raise SimulationError(
                 f"simulated time stopped advancing at t = {t:.17g}: the last {done:,d} events "
