@@ -12,7 +12,7 @@ computer simulations", J. Appl. Mech. 52, 172. Units: R, m, sqrt(gR), sqrt(R/g).
 
 from . import errors
 from .config import Config
-from .errors import ConfigError, GranflowError, SimulationError
+from .errors import ConfigError, GranflowError, RunawayFlow, SimulationError
 from .simulation import EveryCollisions, Periodic, Progress, Simulation
 from .state import State
 
@@ -23,6 +23,7 @@ __all__ = [
     "GranflowError",
     "Periodic",
     "Progress",
+    "RunawayFlow",
     "Simulation",
     "SimulationError",
     "State",

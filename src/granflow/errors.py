@@ -31,6 +31,7 @@ __all__ = [
     "NotComputedError",
     "RunDirError",
     "RunInterrupted",
+    "RunawayFlow",
     "SimulationError",
     "SnapshotError",
     "SweepError",
@@ -58,7 +59,21 @@ class SweepError(ConfigError):
 class SimulationError(GranflowError, RuntimeError):
     """The run cannot go on (:class:`granflow.Simulation`): an invariant was violated, the
     flow jammed, or time stopped advancing. The message says what happened and what to
-    change."""
+    change. ``verdict``: what the run's outcome is called where a run is summarized
+    (``status.json``, ``granflow info``), e.g. ``"jammed"``, ``"stalled"``,
+    ``"accelerating, stopped"``; None for an error that is no verdict on the flow."""
+
+    def __init__(self, message: str, verdict: str | None = None) -> None:
+        super().__init__(message)
+        self.verdict = verdict
+
+    def __reduce__(self):  # keep the verdict across processes (a sweep's workers)
+        return (type(self), (str(self), self.verdict))
+
+
+class RunawayFlow(SimulationError):
+    """The flow runs away: it accelerates without bound (``run.max_velocity``) or its bed
+    dilates into a gas gravity no longer holds. There is no steady state to measure."""
 
 
 class NotComputedError(GranflowError, RuntimeError, AttributeError):

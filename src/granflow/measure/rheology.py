@@ -78,7 +78,7 @@ from ..simulation import Periodic, Simulation
 from ..state import State
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "4731fc1a9993e021"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "c2d50036adc2b7a0"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",
