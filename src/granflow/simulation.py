@@ -14,7 +14,7 @@ import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from .engine import loop as L
 from .errors import RunawayFlow, SimulationError
 from .initial import gravity_vector, perturbed_lattice
 from .state import State
+from .triggers import Trigger
 
 #: The run's watchdog (:meth:`Simulation.run`) looks at the flow between chunks of the
 #: compiled loop, once at least this many events (or 10 N) have passed since it last did:
@@ -102,59 +103,60 @@ def compile_seconds() -> float:
     return _COMPILE_CLOCK.now()
 
 
-# --------------------------------------------------------------------------- triggers
-@dataclass
-class Periodic:
-    """Fires every ``interval`` of simulated time (sqrt(R/g)), at ``phase + k interval``."""
-
-    interval: float
-    phase: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (self.interval > 0 and math.isfinite(self.interval)):
-            raise ValueError(f"Periodic.interval = {self.interval}: must be finite and > 0")
-
-    def next_time(self, t: float) -> float:
-        """The first firing time after ``t`` (by more than a rounding error: a trigger
-        that just fired at ``t`` is not due again at ``t`` plus one ulp)."""
-        k = math.floor((t - self.phase) / self.interval) + 1
-        nt = self.phase + k * self.interval
-        while nt <= t + 1e-9 * self.interval:
-            k += 1
-            nt = self.phase + k * self.interval
-        return nt
 
 
-@dataclass
-class EveryCollisions:
-    """Fires after every ``n`` collisions (particle/particle + wall)."""
+class Observer:
+    """What can be attached to a run (``sim.attach(obs, trigger)``). Subclassing it is
+    optional (any object with ``fire`` works); it declares the whole protocol, each method
+    with what a run does with it, and defaults that do nothing:
 
-    n: int
+    * ``fire(sim)``: called when its trigger is due (the state is synchronized to that
+      instant; an observer must not modify it).
+    * ``wants_log`` and ``consume(sim, records)``: with ``wants_log = True`` it receives
+      every collision record (rows with the ``L_*`` columns of
+      :mod:`granflow.engine.loop`), always before the triggers fire.
+    * ``trigger``: the trigger ``attach`` uses when none is given.
+    * ``attach(sim)``: called once, when it is attached.
+    * ``reorder(order)``: called when the run re-orders its particles in memory (new row
+      ``k`` is old row ``order[k]``), for an observer that keeps per-row data.
+    * ``state_dict()`` / ``load_state_dict(d)``: what a checkpoint saves and restores
+      (:mod:`granflow.io.checkpoint`); ``state_dict`` returning None means nothing to save.
+    """
 
-    def __post_init__(self) -> None:
-        if self.n < 1:
-            raise ValueError(f"EveryCollisions.n = {self.n}: must be >= 1")
+    wants_log: bool = False
+    trigger: Trigger | None = None
 
-    def next_count(self, c: int) -> int:
-        return (c // self.n + 1) * self.n
+    def attach(self, sim: Simulation) -> None:
+        """Called once, when attached to ``sim``."""
+
+    def fire(self, sim: Simulation) -> None:
+        """Called when the trigger is due."""
+
+    def consume(self, sim: Simulation, records: np.ndarray) -> None:
+        """Receives the collision records (with ``wants_log = True``)."""
+
+    def reorder(self, order: np.ndarray) -> None:
+        """The run re-ordered its particles: new row ``k`` is old row ``order[k]``."""
+
+    def state_dict(self) -> dict[str, Any] | None:
+        """What a checkpoint saves (flat: numpy arrays and scalars); None: nothing."""
+        return None
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned."""
 
 
-Trigger = Periodic | EveryCollisions
-
-
-@runtime_checkable
-class Observer(Protocol):
-    """Anything attached to a run. ``fire(sim)`` is called when its trigger is due (the
-    state is synchronized to that moment); ``consume(sim, records)`` receives the collision
-    log (rows as in :mod:`granflow.engine.loop`, ``L_*`` columns) if ``wants_log``.
-    Optional: ``reorder(order)`` is called when the run re-orders its particles in memory
-    (new row ``k`` is old row ``order[k]``), for an observer that keeps per-row data."""
-
-    wants_log: bool
-
-    def fire(self, sim: Simulation) -> None: ...
-
-    def consume(self, sim: Simulation, records: np.ndarray) -> None: ...
+def observer_method(observer: Any, name: str) -> Callable[..., Any] | None:
+    """``observer``'s optional protocol method ``name`` (``attach``, ``reorder``,
+    ``state_dict``, ``load_state_dict``: see :class:`Observer`), or None if it has none or
+    only :class:`Observer`'s default. The one place a run asks what an observer can do."""
+    fn = getattr(observer, name, None)
+    if fn is None or not callable(fn):
+        return None
+    if isinstance(observer, Observer) and getattr(type(observer), name) is getattr(
+            Observer, name):
+        return None
+    return fn
 
 
 @dataclass
@@ -270,8 +272,9 @@ class Simulation:
         self._attached.append(a)
         if getattr(observer, "wants_log", False) and self._log.shape[0] == 0:
             self._log = np.zeros((self.config.engine.log_capacity, L.N_LOG))
-        if hasattr(observer, "attach"):
-            observer.attach(self)
+        attach = observer_method(observer, "attach")
+        if attach is not None:
+            attach(self)
         return observer
 
     def set_trigger(self, observer: Any, trigger: Trigger | None) -> None:
@@ -296,9 +299,9 @@ class Simulation:
         return [a.observer for a in self._attached]
 
     def _schedule(self, a: _Attached) -> None:
-        if isinstance(a.trigger, Periodic):
+        """When ``a`` is next due: its trigger's next instants after now."""
+        if a.trigger is not None:
             a.next_time = a.trigger.next_time(self.state.time)
-        elif isinstance(a.trigger, EveryCollisions):
             a.next_count = a.trigger.next_count(self.collisions)
 
     # -- running ---------------------------------------------------------------------
@@ -313,8 +316,9 @@ class Simulation:
         with a ``reorder(order)`` method re-order their per-particle data with it."""
         order = core.reorder(self.state, self.engine)
         for a in self._attached:
-            if hasattr(a.observer, "reorder"):
-                a.observer.reorder(order)
+            reorder = observer_method(a.observer, "reorder")
+            if reorder is not None:
+                reorder(order)
 
     @property
     def collisions(self) -> int:
@@ -400,7 +404,8 @@ class Simulation:
             self._watch()
             for a in self._attached:
                 if st.time >= a.next_time or self.collisions >= a.next_count:
-                    a.observer.fire(self)
+                    if a.trigger is None or a.trigger(self):  # its conditions, if any
+                        a.observer.fire(self)
                     self._schedule(a)
             now = _time.perf_counter()
             if progress is not None and now - last_report >= progress_interval:

@@ -14,7 +14,7 @@ from granflow import runner as R
 from granflow import simulation as S
 from granflow.io.checkpoint import CHECKPOINT_NAME, CheckpointError, read_checkpoint
 from granflow.io.trajectory import count_frames
-from granflow.simulation import EveryCollisions
+from granflow.triggers import EveryCollisions
 
 
 def _cfg(**output) -> Config:

@@ -90,7 +90,8 @@ import numpy as np
 from ..config import Config, ConfigError
 from ..engine import core
 from ..errors import CheckpointError
-from ..simulation import EveryCollisions, Periodic, Simulation
+from ..simulation import Simulation
+from ..triggers import EveryCollisions, Periodic
 from .rundir import CHECKPOINT
 
 FORMAT = "granflow-checkpoint"

@@ -60,7 +60,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import TrajectoryError
-from ..simulation import Periodic, Simulation
+from ..simulation import Simulation
+from ..triggers import Periodic
 from .rundir import TRAJECTORIES
 
 XYZ_PROPERTIES = "species:S:1:pos:R:2:velo:R:2:radius:R:1:omega:R:1"

@@ -74,8 +74,9 @@ from numba import njit
 from ..config import Config
 from ..engine import loop as L
 from ..initial import perturbed_lattice
-from ..simulation import Periodic, Simulation
+from ..simulation import Simulation
 from ..state import State
+from ..triggers import Periodic
 from .statistics import Blocks, NotComputedError, jackknife
 
 _COMPILED_DEPS = "c2d50036adc2b7a0"  # numba cache key: tests/cache_keys.py

@@ -59,7 +59,8 @@ from numba import njit
 
 from ..io import rundir as RD
 from ..io.files import jsonable, write_bytes_atomic, write_text_atomic
-from ..simulation import Periodic, Progress, SimulationError, run_to
+from ..simulation import Progress, SimulationError, run_to
+from ..triggers import Periodic
 from . import profiles as P
 from . import stress as S
 from .profiles import PROFILE_FIELDS, DepthProfile

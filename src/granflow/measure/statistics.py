@@ -350,7 +350,7 @@ class CollisionStatistics:
             mean_flow if callable(mean_flow) else None)
         self.sample_interval = sample_interval
         if sample_interval is not None:
-            from ..simulation import Periodic
+            from ..triggers import Periodic
 
             self.trigger: Periodic | None = Periodic(float(sample_interval))
         else:

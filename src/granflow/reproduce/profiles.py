@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from ..simulation import Periodic
 from ..theory.packings import mass_flow_rate_3d, nu3d_from_nu
+from ..triggers import Periodic
 
 __all__ = ["StripProfiles", "blocking_error", "VARIABLES"]
 

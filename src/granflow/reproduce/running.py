@@ -59,7 +59,7 @@ class _Series:
     wants_log = False
 
     def __init__(self, n: int) -> None:
-        from ..simulation import EveryCollisions
+        from ..triggers import EveryCollisions
 
         self.trigger = EveryCollisions(max(1, int(n)))
         self.rows: list[tuple[float, int, float, float]] = []

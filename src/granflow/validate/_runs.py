@@ -11,7 +11,8 @@ import numpy as np
 
 from ..config import Config
 from ..engine import loop as L
-from ..simulation import EveryCollisions, Periodic, Simulation
+from ..simulation import Simulation
+from ..triggers import EveryCollisions, Periodic
 
 
 def box_config(n_side: int, nu: float, e: float = 1.0, b: float = -1.0, seed: int = 1,

@@ -41,7 +41,8 @@ import numpy as np
 
 from ..config import Config
 from ..engine import loop as L
-from ..simulation import Periodic, Simulation
+from ..simulation import Simulation
+from ..triggers import Periodic
 from ._core import (
     CheckResult,
     blocking_stderr,

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..config import Config
 from ..engine import loop as L
-from ..simulation import Periodic, Simulation, SimulationError
+from ..simulation import Simulation, SimulationError
+from ..triggers import Periodic
 from ._core import CheckResult, compare, full_scale
 from ._runs import box_config
 
