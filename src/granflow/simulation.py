@@ -384,7 +384,7 @@ class Simulation:
             self._drain_log()
             if self.collisions >= c_sort:  # before the observers: they see the new order
                 self._reorder()
-            if code == 4:
+            if code == L.STOP_OVERLAP:
                 tol = self.config.engine.overlap_tolerance
                 raise SimulationError(
                     f"overlap invariant violated at t = {st.time:.17g}: largest overlap "
@@ -392,7 +392,7 @@ class Simulation:
                     f"{tol:g} R + {self.overlap_allowed() - tol:.3e} R of round-off at the "
                     "run's scales (see Simulation.overlap_allowed)"
                 )
-            if code == 5 or (code == 2 and st.time == t_before
+            if code == L.STOP_STALLED or (code == L.STOP_EVENTS and st.time == t_before
                               and eng.counters[L.C_EVENTS] > ev_before):
                 raise SimulationError(
                     f"simulated time stopped advancing at t = {st.time:.17g} "

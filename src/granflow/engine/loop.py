@@ -139,6 +139,12 @@ N_LOG = 14
 #: ``docs/performance.md``).
 PREFETCH_MIN = 10_000
 
+#: Why :func:`advance` returned (its stop code): the next event is later than ``t_stop``
+#: (the clock is set to ``t_stop``), ``max_collisions`` or ``max_events`` were done, the
+#: collision log is full, an overlap broke the invariant (debug mode), or 10^5 events
+#: happened at one instant (time stalled).
+STOP_TIME, STOP_COLLISIONS, STOP_EVENTS, STOP_LOG_FULL, STOP_OVERLAP, STOP_STALLED = range(6)
+
 # diagnostics (diag)
 D_MAX_OVERLAP = 0
 N_DIAG = 1
@@ -663,8 +669,8 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
     """Process events in time order until the next one is later than ``t_stop``, or
     ``max_collisions`` collisions (pair + wall) or ``max_events`` events have been done, or
     the collision log is full. ``clock[0]`` is the simulated time; it is set to ``t_stop``
-    when the loop stops for time. Returns a stop code: 0 time, 1 collisions, 2 events,
-    3 log full, 4 invariant violated (debug mode), 5 stalled (10^5 events at one instant).
+    when the loop stops for time. Returns a stop code, ``STOP_*``: time, collisions, events,
+    log full, invariant violated (debug mode), stalled (10^5 events at one instant).
     ``ahead``: prefetch the lines an event uses late (see :data:`PREFETCH_MIN`); a hint
     that changes no result.
     """
@@ -704,13 +710,13 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
         te = qt[1]  # the root holds the earliest time: ev_time[i], already in the cache
         if te > t_stop:
             clock[0] = t_stop
-            return 0
+            return STOP_TIME
         if n_coll >= max_collisions:
-            return 1
+            return STOP_COLLISIONS
         if n_ev >= max_events:
-            return 2
+            return STOP_EVENTS
         if log_cap > 0 and counters[C_LOG] >= log_cap:
-            return 3
+            return STOP_LOG_FULL
         if i == n:  # Lees-Edwards: the image rows slid by a cell; re-predict next to them
             clock[0] = te
             counters[C_EVENTS] += 1
@@ -752,7 +758,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             if te == t_prev:
                 same_time += 1
                 if same_time > 100000:
-                    return 5
+                    return STOP_STALLED
             else:
                 same_time = 0
                 t_prev = te
@@ -969,7 +975,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             # the allowance for round-off is only worked out when it is needed
             if ov > tol and ov > tol + roundoff_allowance(te, pos, vel, tref, gx, gy):
                 counters[C_OVERLAP] += 1
-                return 4
+                return STOP_OVERLAP
 
 
 @njit(cache=True)

@@ -79,7 +79,7 @@ from ..state import State
 from ..triggers import Periodic
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "c2d50036adc2b7a0"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "9de428e611e22aeb"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",

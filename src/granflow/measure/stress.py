@@ -72,7 +72,7 @@ from .profiles import _duplicate, _max_height, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "d02d97e4bdd9f733"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "2c8295f46dd1b043"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
