@@ -257,3 +257,37 @@ def test_seeds_that_arrest_are_told_apart_from_the_one_that_flows(tmp_path):
     same = [run(1, 60.0, "steady"), run(2, 68.6, "steady")]
     _mark_arrested(same, _measures(same))
     assert [r.state for r in same] == ["steady", "steady"]
+
+
+def _analysis_of(metrics_by_case: dict[str, dict[str, float]]):
+    """An analysis whose flowing steady cases have the given scalar measures (no runs)."""
+    import types
+
+    from granflow.reproduce.campbell1985.analysis import Analysis, CaseResult
+
+    an = Analysis.__new__(Analysis)
+    an.out, an.chi_runs = None, []
+    p = _profile([1.0, 3.0], nu=[0.5, 0.5])
+    an.cases = {n: CaseResult(types.SimpleNamespace(name=n), [], "steady", [], p, p, p,
+                              {k: (v, 0.0) for k, v in m.items()})
+                for n, m in metrics_by_case.items()}
+    return an
+
+
+def test_a_finding_with_some_criteria_met_is_partly_and_names_the_failed_ones():
+    from granflow.reproduce.campbell1985.findings import depth, eps_p
+
+    def case(nu_max, y_mass, bluntness):
+        return {"nu_max": nu_max, "y_mass": y_mass, "bluntness": bluntness, "u_mean": 50.0}
+
+    ok = {"a30_ep0.4": case(0.8, 5, 1), "a30": case(0.7, 6, 2), "a30_ep0.8": case(0.6, 7, 3)}
+    f = eps_p(_analysis_of(ok))
+    assert (f.verdict, f.why) == ("agrees", "")
+    some = dict(ok)
+    some["a30_ep0.8"] = case(0.6, 5.5, 0.5)  # (ii) and (iii) fail
+    f = eps_p(_analysis_of(some))
+    assert (f.verdict, f.why) == ("partly", "failed: (ii), (iii)")
+    none = {"a30_ep0.4": case(0.6, 7, 3), "a30": case(0.7, 6, 2), "a30_ep0.8": case(0.8, 5, 1)}
+    f = eps_p(_analysis_of(none))
+    assert (f.verdict, f.why) == ("disagrees", "failed: (i), (ii), (iii)")
+    assert depth(_analysis_of(ok)).verdict == "not tested"  # its cases are missing

@@ -45,6 +45,25 @@ def _missing(f: Finding, *names: str) -> Finding:
     return f
 
 
+def _verdict(*met: bool) -> str:
+    """``agrees`` if every criterion is met, ``partly`` if some are, ``disagrees`` if none."""
+    n_ok = sum(bool(c) for c in met)
+    return AGREE if n_ok == len(met) else (PARTLY if n_ok else DISAGREE)
+
+
+def _judge(f: Finding, *met: bool, labels: tuple[str, ...] = ("(i)", "(ii)", "(iii)")) -> None:
+    """Set ``f``'s verdict from its criteria ``met`` and its ``why`` to "failed: " and the
+    ``labels`` of the criteria not met (empty if all are)."""
+    f.verdict = _verdict(*met)
+    failed = [s for s, c in zip(labels, met, strict=True) if not c]
+    f.why = "failed: " + ", ".join(failed) if failed else ""
+
+
+def _and(why: str, note: str) -> str:
+    """``why`` with ``note`` appended ("; " between them if ``why`` is not empty)."""
+    return (why + "; " if why else "") + note
+
+
 def _gt(a: CaseResult, b: CaseResult, key: str, sig: float = 2.0) -> bool:
     """a > b by more than ``sig`` combined standard errors."""
     d = a.value(key) - b.value(key)
@@ -89,11 +108,7 @@ def nu_shape(an: Analysis) -> Finding:
     c3 = salt >= 4.0
     f.measured = (f"nu_max = {a.fmt('nu_max')} at y = {p.y[j]:.0f} R; nu_wall = "
                   f"{a.fmt('nu_wall')}; saltated layer {salt:.0f} R thick")
-    c1, c2, c3 = bool(c1), bool(c2), bool(c3)
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("(i)", c1), ("(ii)", c2), ("(iii)", c3)) if not c)
+    _judge(f, c1, c2, c3)
     return f
 
 
@@ -146,7 +161,7 @@ def chi_rise(an: Analysis) -> Finding:
     f.measured = (f"{len(nu)} points, nu up to {nu.max():.3f}; fitted nu_c = {_f(nc)}; bin "
                   "means " + ", ".join(f"{lo:.1f}-{lo + 0.1:.1f}: {m:.3g}" for lo, m in means))
     ok1 = 0.85 <= nc <= 0.96
-    f.verdict = AGREE if ok1 and mono else (PARTLY if ok1 or mono else DISAGREE)
+    f.verdict = _verdict(ok1, mono)
     base = an.flowing("a30")
     if base is not None:
         # the paper's T (<u^2> - <u>^2 over time) includes the slow fluctuations of the whole
@@ -169,7 +184,7 @@ def chi_rise(an: Analysis) -> Finding:
         f.why = ("the fitted divergence is not near close packing (nu_hex = "
                  f"{NU_HEX:.4f})")
     if not mono:
-        f.why += ("; " if f.why else "") + "chi is not monotonic in nu"
+        f.why = _and(f.why, "chi is not monotonic in nu")
     return f
 
 
@@ -188,7 +203,7 @@ def numax_angle(an: Analysis) -> Finding:
     f.measured = (f"nu_max: 20 deg ({a20.name}) {a20.fmt('nu_max')}, 30 deg "
                   f"{a30.fmt('nu_max')}, 40 deg {a40.fmt('nu_max')}")
     c1, c2 = _gt(a20, a30, "nu_max"), _gt(a30, a40, "nu_max")
-    f.verdict = AGREE if c1 and c2 else (PARTLY if c1 or c2 else DISAGREE)
+    f.verdict = _verdict(c1, c2)
     if a40.state != "steady":
         f.why = _transient40(a30, a40)
     return f
@@ -217,7 +232,7 @@ def angle_layer(an: Analysis) -> Finding:
                   "; T_wall " + " / ".join(x.fmt("T_wall") for x in (a20, a30, a40)))
     c1 = nw[0] > nw[1] > nw[2]
     c2 = tw[0] < tw[1] < tw[2]
-    f.verdict = AGREE if c1 and c2 else (PARTLY if c1 or c2 else DISAGREE)
+    f.verdict = _verdict(c1, c2)
     if a40.state != "steady" and f.verdict != AGREE:
         f.why = ("20 -> 30 deg agrees (nu_wall falls, T_wall rises); 30 -> 40 does not: "
                  + _transient40(a30, a40)) if (nw[0] > nw[1] and tw[0] < tw[1]) else \
@@ -299,15 +314,12 @@ def plug(an: Analysis) -> Finding:
                            f"largest {qb['gmax']:.3g}")
         elif qb:
             f.measured += f". a20_L10.5: nu_max {qb['nu_max']:.3f}, no bin above nu_s"
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("nu > nu_m", c1), ("zero shear", c2), ("T > 0", c3)) if not c)
+    _judge(f, c1, c2, c3, labels=("nu > nu_m", "zero shear", "T > 0"))
     if a.name != "a20":
-        f.why += ("; " if f.why else "") + "measured at L = 10.5 R (L = 10 R jams)"
+        f.why = _and(f.why, "measured at L = 10.5 R (L = 10 R jams)")
     elif a.mixed():
-        f.why += ("; " if f.why else "") + ("at L = 10 R only " + f"{len(a.used)} of "
-                                            f"{len(a.runs)} seeds flowed (the others jammed)")
+        f.why = _and(f.why, f"at L = 10 R only {len(a.used)} of {len(a.runs)} seeds flowed "
+                     "(the others jammed)")
     return f
 
 
@@ -330,11 +342,7 @@ def eps_p(an: Analysis) -> Finding:
                   f"{' / '.join(_f(x) for x in ym)} R; bluntness "
                   f"{' / '.join(_f(x) for x in bl)}; u_mean "
                   f"{' / '.join(c.fmt('u_mean') for c in cs)}")
-    c1, c2, c3 = bool(c1), bool(c2), bool(c3)
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("(i)", c1), ("(ii)", c2), ("(iii)", c3)) if not c)
+    _judge(f, c1, c2, c3)
     return f
 
 
@@ -392,11 +400,7 @@ def depth(an: Analysis) -> Finding:
     f.measured = (f"u_max - u_slip {' / '.join(_f(x) for x in du)}; nu_max "
                   f"{' / '.join(_f(x) for x in nm)}; uniform core "
                   f"{' / '.join(f'{x:.0f}' for x in th)} R")
-    c1, c2, c3 = bool(c1), bool(c2), bool(c3)
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("(i)", c1), ("(ii)", c2), ("(iii)", c3)) if not c)
+    _judge(f, c1, c2, c3)
     return f
 
 
@@ -419,13 +423,9 @@ def type_b(an: Analysis) -> Finding:
                   f"vs nu_max {b.fmt('nu_max')} (Type A nu_wall "
                   f"{a.fmt('nu_wall') if a else 'n/a'}); T first layer {_f(t0[0])} ± "
                   f"{_f(t0[1], 2)}, second {_f(t1[0])} ± {_f(t1[1], 2)}")
-    c1, c2, c3 = bool(c1), bool(c2), bool(c3)
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("(i)", c1), ("(ii)", c2), ("(iii)", c3)) if not c)
+    _judge(f, c1, c2, c3)
     if b.name != "b30":
-        f.why += ("; " if f.why else "") + "measured at L = 10.5 R (L = 10 R jams)"
+        f.why = _and(f.why, "measured at L = 10.5 R (L = 10 R jams)")
     return f
 
 
@@ -448,11 +448,7 @@ def omega(an: Analysis) -> Finding:
     f.measured = (f"A: <omega>_wall {a.fmt('omega_wall')}, u_slip {a.fmt('u_slip')}, ratio "
                   f"{_f(ra, 2)}; B ({b.name}): <omega>_wall {b.fmt('omega_wall')}, (du/dy)_wall "
                   f"{b.fmt('shear_wall')}, ratio {_f(rb, 2)}")
-    c1, c2, c3 = bool(c1), bool(c2), bool(c3)
-    n_ok = int(c1) + int(c2) + int(c3)
-    f.verdict = AGREE if n_ok == 3 else (PARTLY if n_ok else DISAGREE)
-    f.why = "" if n_ok == 3 else "failed: " + ", ".join(
-        s for s, c in (("Type A ratio", c1), ("Type B ratio", c2), ("B smaller", c3)) if not c)
+    _judge(f, c1, c2, c3, labels=("Type A ratio", "Type B ratio", "B smaller"))
     return f
 
 
