@@ -58,10 +58,11 @@ import numpy as np
 from numba import njit
 
 from ..errors import NotComputedError
+from .flight import free_flight
 from .strips import StripGrid, _disk_strips, _index, _scratch_len
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "8b92db9425005a31"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "73d44acd7758ff54"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 
@@ -79,8 +80,7 @@ NS = 4
 def _max_height(t, pos, vel, tref, gy, radius):
     m = -np.inf
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau + radius[i]
+        y = free_flight(i, t, pos, vel, tref, 0.0, gy)[1] + radius[i]
         if y > m:
             m = y
     return m
@@ -114,10 +114,7 @@ def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, pe
     das = np.empty(ns)
     dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         if periodic:
             y = y0 + (y - y0) % period
         r = radius[i]

@@ -62,12 +62,13 @@ from ..io.files import jsonable, write_bytes_atomic, write_text_atomic
 from ..simulation import Periodic, Progress, SimulationError, run_to
 from . import profiles as P
 from . import stress as S
+from .flight import free_flight
 from .profiles import PROFILE_FIELDS, DepthProfile
 from .steady import FlowSeries, SteadyState
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _scratch_len
 
-_COMPILED_DEPS = "7ef39efa71913e7c"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "9388a987fe749906"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
@@ -120,12 +121,8 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
     das = np.empty(ns)
     dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        x = pos[i, 0] + (vel[i, 0] + 0.5 * gx * tau) * tau
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        x, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         om = spin[i]
         inn = inertia[i]
         mt += m

@@ -56,7 +56,10 @@ import numpy as np
 from numba import njit
 
 from ..errors import NotComputedError
+from .flight import free_flight
 from .uncertainty import BlockAverage
+
+_COMPILED_DEPS = "df66934fdba172a2"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend",
            "verdict_note"]
@@ -180,11 +183,8 @@ def _series_row(t, pos, vel, tref, spin, mass, inertia, gx, gy, out):
     kr = 0.0
     my = 0.0
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         mt += m
         mu += m * u
         mv += m * v

@@ -68,11 +68,12 @@ from numba import njit
 
 from ..engine import loop as L
 from ..errors import NotComputedError
+from .flight import free_flight
 from .profiles import _duplicate, _max_height, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "cee563a33ff3ccf0"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "ea710fd94c8c40c2"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
@@ -113,10 +114,7 @@ def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic,
     das = np.empty(ns)
     dm1s = np.empty(ns)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         if periodic:
             y = y0 + (y - y0) % period
         m = mass[i]
@@ -146,12 +144,10 @@ def _state_scalars(t, pos, vel, tref, spin, mass, inertia, wrap, lx, ly, gx, gy)
     cy = 0.0
     ke = 0.0
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        x = pos[i, 0] + (vel[i, 0] + 0.5 * gx * tau) * tau + wrap[i, 0] * lx
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau + wrap[i, 1] * ly
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        x, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
+        x += wrap[i, 0] * lx
+        y += wrap[i, 1] * ly
         cx += m * x
         cy += m * y
         ke += 0.5 * m * (u * u + v * v) + 0.5 * inertia[i] * spin[i] * spin[i]
