@@ -22,112 +22,16 @@ Temperature conventions: ``kT/m`` is per translational degree of freedom; the pa
 the diameter (2 in paper units).
 """
 
-from .cooling import (
-    RoughDiskCoefficients,
-    haff_collisions_per_particle,
-    haff_temperature,
-    haff_time_constant,
-    rough_disk_coefficients,
-    rough_disk_cooling,
-    rough_disk_hcs_ratio,
-    rough_disk_hcs_time_constant,
-    rough_disk_rates,
-    rough_disk_temperatures_vs_collisions,
-)
-from .equations_of_state import (
-    NU_PLOT_ASYMPTOTE,
-    chi_enskog_disks,
-    chi_from_pressure,
-    chi_jenkins_savage,
-    chi_kanatani,
-    chi_ogawa,
-)
-from .hard_disks import (
-    HARD_DISK_REDUCED_VIRIAL_COEFFICIENTS,
-    KOLAFA_ROTTNER_2006_COEFFICIENTS,
-    NU_CLOSE_PACKED,
-    Z_from_g2,
-    enskog_collision_frequency,
-    enskog_collision_frequency_from_nu,
-    g2_from_Z,
-    henderson_g2,
-    henderson_Z,
-    kolafa_rottner_g2,
-    kolafa_rottner_Z,
-    kT_over_m_from_t_paper,
-    liu_g2,
-    liu_Z,
-    maxwell_component_pdf,
-    maxwell_mean_speed,
-    maxwell_speed_pdf,
-    nu_from_number_density,
-    number_density_from_nu,
-    t_paper_from_kT_over_m,
-    virial_g2,
-    virial_Z,
-)
-from .packings import (
-    NU_HEX,
-    NU_M_DERIVED,
-    NU_SQUARE,
-    mass_flow_rate_3d,
-    nu3d_from_nu,
-    nu_from_nu3d,
-    nu_from_nu3d_as_printed,
-    nu_sliding_blocks,
-    t_paper_from_3d_theory,
-)
+# each module's __all__ is the one list of its public names: re-export them, in its order
+from . import cooling, equations_of_state, hard_disks, packings
+from .cooling import *  # noqa: F403
+from .equations_of_state import *  # noqa: F403
+from .hard_disks import *  # noqa: F403
+from .packings import *  # noqa: F403
 
 __all__ = [
-    # hard_disks
-    "NU_CLOSE_PACKED",
-    "HARD_DISK_REDUCED_VIRIAL_COEFFICIENTS",
-    "KOLAFA_ROTTNER_2006_COEFFICIENTS",
-    "number_density_from_nu",
-    "nu_from_number_density",
-    "henderson_Z",
-    "henderson_g2",
-    "kolafa_rottner_Z",
-    "kolafa_rottner_g2",
-    "liu_Z",
-    "liu_g2",
-    "virial_Z",
-    "virial_g2",
-    "g2_from_Z",
-    "Z_from_g2",
-    "kT_over_m_from_t_paper",
-    "t_paper_from_kT_over_m",
-    "enskog_collision_frequency",
-    "enskog_collision_frequency_from_nu",
-    "maxwell_component_pdf",
-    "maxwell_speed_pdf",
-    "maxwell_mean_speed",
-    # cooling
-    "haff_time_constant",
-    "haff_temperature",
-    "haff_collisions_per_particle",
-    "RoughDiskCoefficients",
-    "rough_disk_coefficients",
-    "rough_disk_rates",
-    "rough_disk_cooling",
-    "rough_disk_temperatures_vs_collisions",
-    "rough_disk_hcs_ratio",
-    "rough_disk_hcs_time_constant",
-    # equations_of_state
-    "NU_PLOT_ASYMPTOTE",
-    "chi_from_pressure",
-    "chi_enskog_disks",
-    "chi_jenkins_savage",
-    "chi_kanatani",
-    "chi_ogawa",
-    # packings
-    "NU_SQUARE",
-    "NU_HEX",
-    "NU_M_DERIVED",
-    "nu_sliding_blocks",
-    "nu3d_from_nu",
-    "nu_from_nu3d",
-    "nu_from_nu3d_as_printed",
-    "mass_flow_rate_3d",
-    "t_paper_from_3d_theory",
+    *hard_disks.__all__,
+    *cooling.__all__,
+    *equations_of_state.__all__,
+    *packings.__all__,
 ]
