@@ -124,10 +124,9 @@ class Frame:
                    st.radius[o], st.species[o], lx, ly, walls)
 
 
-# --------------------------------------------------------------------------- GSD
-class GSDTrajectory:
-    """Write a HOOMD-schema GSD frame every ``interval`` of simulated time (and one at the
-    start, unless ``append``). See the module docstring for the fields."""
+class _TrajectoryWriter:
+    """What both trajectory observers share: a frame every ``interval`` of simulated time
+    (and one at the start, unless ``append``), into ``path``; ``write_frame`` writes one."""
 
     wants_log = False
 
@@ -139,9 +138,33 @@ class GSDTrajectory:
         self.append = append
         self.write_initial = write_initial and not append
         self.frames = 0
+        self._file: Any = None
+
+    def write_frame(self, sim: Simulation) -> None:
+        raise NotImplementedError
+
+    def fire(self, sim: Simulation) -> None:
+        self.write_frame(sim)
+
+    def consume(self, sim: Simulation, records: np.ndarray) -> None:  # pragma: no cover
+        pass
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+# --------------------------------------------------------------------------- GSD
+class GSDTrajectory(_TrajectoryWriter):
+    """Write a HOOMD-schema GSD frame every ``interval`` of simulated time (and one at the
+    start, unless ``append``). See the module docstring for the fields."""
+
+    def __init__(self, path: str | Path, interval: float, *, append: bool = False,
+                 write_initial: bool = True) -> None:
+        super().__init__(path, interval, append=append, write_initial=write_initial)
         self.y_shift: float | None = None
         self.h0: float | None = None
-        self._file = None
 
     # -- observer --------------------------------------------------------------------
     def attach(self, sim: Simulation) -> None:
@@ -161,12 +184,6 @@ class GSDTrajectory:
             raise TrajectoryError(f"{self.path}: cannot open GSD trajectory: {err}") from None
         if self.write_initial:
             self.write_frame(sim)
-
-    def fire(self, sim: Simulation) -> None:
-        self.write_frame(sim)
-
-    def consume(self, sim: Simulation, records: np.ndarray) -> None:  # pragma: no cover
-        pass
 
     def write_frame(self, sim: Simulation) -> None:
         import gsd.hoomd
@@ -222,11 +239,6 @@ class GSDTrajectory:
         if self._file is not None:
             self._file.flush()
 
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
     # -- checkpoint protocol ---------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         self.flush()
@@ -276,21 +288,9 @@ def _truncate_gsd(path: Path, keep: int) -> None:
 
 
 # --------------------------------------------------------------------------- XYZ
-class XYZTrajectory:
+class XYZTrajectory(_TrajectoryWriter):
     """Write an extended-XYZ frame every ``interval`` of simulated time (and one at the
     start, unless ``append``). See the module docstring for the format."""
-
-    wants_log = False
-
-    def __init__(self, path: str | Path, interval: float, *, append: bool = False,
-                 write_initial: bool = True) -> None:
-        self.path = Path(path)
-        self.interval = float(interval)
-        self.trigger = Periodic(self.interval)
-        self.append = append
-        self.write_initial = write_initial and not append
-        self.frames = 0
-        self._file = None
 
     def attach(self, sim: Simulation) -> None:
         try:
@@ -299,12 +299,6 @@ class XYZTrajectory:
             raise TrajectoryError(f"{self.path}: cannot open XYZ trajectory: {err}") from None
         if self.write_initial:
             self.write_frame(sim)
-
-    def fire(self, sim: Simulation) -> None:
-        self.write_frame(sim)
-
-    def consume(self, sim: Simulation, records: np.ndarray) -> None:  # pragma: no cover
-        pass
 
     def write_frame(self, sim: Simulation) -> None:
         st = sim.state
@@ -334,11 +328,6 @@ class XYZTrajectory:
         if self._file is not None:
             self._file.flush()
             os.fsync(self._file.fileno())
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
 
     def state_dict(self) -> dict[str, Any]:
         self.flush()
