@@ -68,7 +68,7 @@ from .steady import FlowSeries, SteadyState
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _scratch_len
 
-_COMPILED_DEPS = "9388a987fe749906"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "70d43253115b2af1"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]

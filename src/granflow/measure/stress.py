@@ -175,6 +175,18 @@ def _share_line(lo, hi, a, b):
     return ov if ov > 0.0 else 0.0
 
 
+@njit(cache=True, inline="always")
+def _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy):
+    """Add the share ``s`` of a collision's stress ``c`` to strip ``k`` (if on the grid)."""
+    kk = _index(k, n, periodic)
+    if kk < 0:
+        return
+    acc[C_XX, kk] += s * cxx
+    acc[C_XY, kk] += s * cxy
+    acc[C_YX, kk] += s * cyx
+    acc[C_YY, kk] += s * cyy
+
+
 @njit(cache=True)
 def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
     ns0 = 6
@@ -238,13 +250,7 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
                     s = _share_line(lo, hi, a, a + w) / span
                     if s <= 0.0:
                         continue
-                    kk = _index(k, n, periodic)
-                    if kk < 0:
-                        continue
-                    acc[C_XX, kk] += s * cxx
-                    acc[C_XY, kk] += s * cxy
-                    acc[C_YX, kk] += s * cyx
-                    acc[C_YY, kk] += s * cyy
+                    _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy)
         else:
             lo = min(y_from - r_from, y_to - r_to)
             hi = max(y_from + r_from, y_to + r_to)
@@ -281,13 +287,7 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
                 ga_from = gb_from
                 if s == 0.0:
                     continue
-                kk = _index(k, n, periodic)
-                if kk < 0:
-                    continue
-                acc[C_XX, kk] += s * cxx
-                acc[C_XY, kk] += s * cxy
-                acc[C_YX, kk] += s * cyx
-                acc[C_YY, kk] += s * cyy
+                _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy)
         kc = int(math.floor((y_contact - y0) / w))
         if not periodic:
             if kc >= n:
