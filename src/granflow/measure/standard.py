@@ -64,11 +64,11 @@ from . import profiles as P
 from . import stress as S
 from .flight import free_flight
 from .profiles import PROFILE_FIELDS, DepthProfile
-from .steady import FlowSeries, SteadyState
+from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _scratch_len
 
-_COMPILED_DEPS = "70d43253115b2af1"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "2a451feef82b39f2"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
@@ -169,13 +169,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
             if kc >= 0:
                 S._add_kinetic(sacc, kc, m, u, v, m * (y - (y0 + kcen * w)))
     if do_series:
-        row[0] = t
-        row[1] = mu / mt
-        row[2] = mv / mt
-        row[3] = ket
-        row[4] = ker
-        row[5] = my / mt
-        row[6] = 2.0 * ket / mt
+        _put_series_row(row, t, mt, mu, mv, ket, ker, my)
     return cx, cy, ket + ker
 
 

@@ -174,6 +174,20 @@ def trend(t, x, scale: float = 0.0) -> Trend:
                  tau)
 
 
+@njit(cache=True, inline="always")
+def _put_series_row(out, t, mt, mu, mv, ke, kr, my):
+    """Write one :class:`FlowSeries` row into ``out`` from the sums over the disks: total
+    mass ``mt``, momentum ``mu``, ``mv``, kinetic energies ``ke`` (translational), ``kr``
+    (rotational) and ``my`` (sum of m y)."""
+    out[0] = t
+    out[1] = mu / mt
+    out[2] = mv / mt
+    out[3] = ke
+    out[4] = kr
+    out[5] = my / mt
+    out[6] = 2.0 * ke / mt
+
+
 @njit(cache=True)
 def _series_row(t, pos, vel, tref, spin, mass, inertia, gx, gy, out):
     mt = 0.0
@@ -191,13 +205,7 @@ def _series_row(t, pos, vel, tref, spin, mass, inertia, gx, gy, out):
         ke += 0.5 * m * (u * u + v * v)
         kr += 0.5 * inertia[i] * spin[i] * spin[i]
         my += m * y
-    out[0] = t
-    out[1] = mu / mt
-    out[2] = mv / mt
-    out[3] = ke
-    out[4] = kr
-    out[5] = my / mt
-    out[6] = 2.0 * ke / mt
+    _put_series_row(out, t, mt, mu, mv, ke, kr, my)
 
 
 class FlowSeries:
