@@ -9,6 +9,7 @@ import pytest
 from hypothesis import settings
 
 from granflow import Config, Periodic, Simulation
+from granflow.validate import _runs
 
 #: Property-based tests explore new random examples on every run by default (a developer's
 #: run keeps finding edge cases); CI sets HYPOTHESIS_PROFILE=ci for a fixed, derandomized set,
@@ -46,15 +47,9 @@ def chute_config(**sections) -> Config:
 def box_config(n_side: int = 10, nu: float = 0.3, e: float = 1.0, b: float = -1.0,
                seed: int = 1, **sections) -> Config:
     """A fully periodic square box of ``n_side**2`` disks at area fraction ``nu``,
-    no gravity, closure (e, b); lattice start with random velocities."""
-    cfg = Config(
-        seed=seed,
-        system={"kind": "box", "solid_fraction": nu},
-        initial={"rows": n_side, "columns": n_side, "perturbation": 0.5},
-        collisions={"restitution": e, "tangential_restitution": b},
-        engine={"v_min": 0.0},
-    )
-    return cfg.updated(**sections) if sections else cfg
+    no gravity, closure (e, b); lattice start with random velocities: the checks' box
+    (:func:`granflow.validate._runs.box_config`) with small defaults."""
+    return _runs.box_config(n_side, nu, e, b, seed, **sections)
 
 
 @pytest.fixture

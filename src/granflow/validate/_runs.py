@@ -18,7 +18,7 @@ def box_config(n_side: int, nu: float, e: float = 1.0, b: float = -1.0, seed: in
                **sections) -> Config:
     """A fully periodic square box of ``n_side**2`` disks at area fraction ``nu``, no
     gravity, closure (e, b), velocity floor off (``engine.v_min = 0``); perturbed square
-    lattice start with uniform random velocities and spins (same as tests/conftest)."""
+    lattice start with uniform random velocities and spins (tests/conftest uses it too)."""
     cfg = Config(
         seed=seed,
         system={"kind": "box", "solid_fraction": nu},
