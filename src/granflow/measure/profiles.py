@@ -160,7 +160,30 @@ PROFILE_FIELDS: dict[str, tuple[str, str]] = {
 }
 
 
-class DepthProfile:
+class _StripResults:
+    """What :class:`DepthProfile` and :class:`~granflow.measure.stress.StressProfile`
+    share: a field's profile and its error, computed once from the block sums
+    (``_compute``, after ``_need``) and cached read-only."""
+
+    _cache: dict[str, np.ndarray]
+
+    def _need(self) -> None:
+        raise NotImplementedError
+
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        raise NotImplementedError
+
+    def _result(self, name: str, err: bool) -> np.ndarray:
+        self._need()
+        key = name + ("_err" if err else "")
+        if key not in self._cache:
+            out = np.asarray(self._compute(name, err), dtype=float)
+            out.setflags(write=False)
+            self._cache[key] = out
+        return self._cache[key]
+
+
+class DepthProfile(_StripResults):
     """Depth profiles over strips of a :class:`~granflow.measure.strips.StripGrid`.
 
     Parameters
@@ -383,24 +406,15 @@ class DepthProfile:
             "chi": lambda S: overburden(S) / (tuu(S) + tvv(S)),
         }
 
-    def _result(self, name: str, err: bool) -> np.ndarray:
-        self._need()
-        key = name + ("_err" if err else "")
-        if key not in self._cache:
-            F = self._functions()[name]
-            k = self.n_strips
-            if name in ("P", "chi") and self.gravity[1] == 0.0:
-                out = np.full(k, np.nan)
-            else:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    if err:
-                        out = self._acc.error(F)[:k]
-                    else:
-                        out = np.asarray(F(self._acc.mean))[:k]
-            out = np.asarray(out, dtype=float)
-            out.setflags(write=False)
-            self._cache[key] = out
-        return self._cache[key]
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        F = self._functions()[name]
+        k = self.n_strips
+        if name in ("P", "chi") and self.gravity[1] == 0.0:
+            return np.full(k, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if err:
+                return self._acc.error(F)[:k]
+            return np.asarray(F(self._acc.mean))[:k]
 
     def profile(self, name: str) -> np.ndarray:
         """The profile ``name`` (one of :data:`PROFILE_FIELDS`)."""
@@ -470,22 +484,23 @@ def _duplicate(t_last: float | None, t: float) -> bool:
     return t_last is not None and t - t_last <= 1e-9 * max(1.0, abs(t))
 
 
-def _add_properties() -> None:
-    for name in PROFILE_FIELDS:
+def _field_properties(cls: type, fields: dict[str, tuple[str, str]]) -> None:
+    """Properties ``name`` and ``name_err`` (its standard error) on ``cls`` for each of
+    ``fields`` (name -> (units, description))."""
+    for name, (units, long) in fields.items():
         def get(self, _n=name):
             return self._result(_n, False)
 
         def get_err(self, _n=name):
             return self._result(_n, True)
 
-        units, long = PROFILE_FIELDS[name]
         get.__doc__ = f"{long} ({units}), per strip."
         get_err.__doc__ = f"Standard error of :attr:`{name}`."
-        setattr(DepthProfile, name, property(get))
-        setattr(DepthProfile, name + "_err", property(get_err))
+        setattr(cls, name, property(get))
+        setattr(cls, name + "_err", property(get_err))
 
 
-_add_properties()
+_field_properties(DepthProfile, PROFILE_FIELDS)
 
 
 def grid_for(sim, width: float) -> StripGrid:

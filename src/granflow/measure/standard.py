@@ -68,7 +68,7 @@ from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _scratch_len
 
-_COMPILED_DEPS = "2a451feef82b39f2"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "398a2d4de5c33ede"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]

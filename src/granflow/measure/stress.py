@@ -69,11 +69,11 @@ from numba import njit
 from ..engine import loop as L
 from ..errors import NotComputedError
 from .flight import free_flight
-from .profiles import _duplicate, _max_height, grid_for
+from .profiles import _duplicate, _field_properties, _max_height, _StripResults, grid_for
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "ea710fd94c8c40c2"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "15cde63cffd3bd3c"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
@@ -325,7 +325,7 @@ STRESS_FIELDS.update({
 })
 
 
-class StressProfile:
+class StressProfile(_StripResults):
     """Stress tensor, dissipation and wall forces per strip (see the module docstring).
 
     Attach to a :class:`~granflow.simulation.Simulation` with a periodic trigger: each
@@ -597,32 +597,27 @@ class StressProfile:
         fs["stress_ratio"] = lambda S: -fs["sigma_xy"](S) / fs["sigma_yy"](S)
         return fs
 
-    def _result(self, name: str, err: bool) -> np.ndarray:
-        self._need()
-        key = name + ("_err" if err else "")
-        if key not in self._cache:
-            F = self._functions()[name]
-            k = self.n_strips
-            with np.errstate(divide="ignore", invalid="ignore"):
-                if name.endswith("_kin"):
-                    # strips no disk ever visited have no kinetic stress (0, not 0/0)
-                    empty = self._acc.total[K_W, :k] == 0
-                else:
-                    empty = np.zeros(k, dtype=bool)
-                if err:
-                    out = np.asarray(self._acc.error(F))[:k]
-                else:
-                    out = np.asarray(F(self._acc.mean))[:k]
-                out = np.where(empty, 0.0, out)
-            out = np.asarray(out, dtype=float)
-            out.setflags(write=False)
-            self._cache[key] = out
-        return self._cache[key]
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        F = self._functions()[name]
+        k = self.n_strips
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if name.endswith("_kin"):
+                # strips no disk ever visited have no kinetic stress (0, not 0/0)
+                empty = self._acc.total[K_W, :k] == 0
+            else:
+                empty = np.zeros(k, dtype=bool)
+            if err:
+                out = np.asarray(self._acc.error(F))[:k]
+            else:
+                out = np.asarray(F(self._acc.mean))[:k]
+            return np.where(empty, 0.0, out)
 
     def profile(self, name: str) -> np.ndarray:
+        """The profile ``name`` (one of :data:`STRESS_FIELDS`)."""
         return self._result(name, False)
 
     def error(self, name: str) -> np.ndarray:
+        """The standard error of :meth:`profile` ``(name)``."""
         return self._result(name, True)
 
     @property
@@ -727,18 +722,4 @@ class StressProfile:
         self._cache.clear()
 
 
-def _add_properties() -> None:
-    for name, (units, long) in STRESS_FIELDS.items():
-        def get(self, _n=name):
-            return self._result(_n, False)
-
-        def get_err(self, _n=name):
-            return self._result(_n, True)
-
-        get.__doc__ = f"{long} ({units}), per strip."
-        get_err.__doc__ = f"Standard error of :attr:`{name}`."
-        setattr(StressProfile, name, property(get))
-        setattr(StressProfile, name + "_err", property(get_err))
-
-
-_add_properties()
+_field_properties(StressProfile, STRESS_FIELDS)
