@@ -59,10 +59,10 @@ from numba import njit
 
 from ..errors import NotComputedError
 from .flight import free_flight
-from .strips import StripGrid, _disk_strips, _index, _scratch_len
+from .strips import StripGrid, _disk_strips, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "73d44acd7758ff54"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "54a3af8e15a32881"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 
@@ -108,15 +108,10 @@ def _add_strip(acc, kk, da, dm1, wm, u, v, om, g):
 def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, periodic,
             wall_lo, wall_hi, acc, scal):
     """Add one sample (the state extrapolated to time t) into acc[NQ, n], scal[NS]."""
-    period = n * w
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
         _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
-        if periodic:
-            y = y0 + (y - y0) % period
+        y = _wrap_y(y, y0, n, w, periodic)
         r = radius[i]
         m = mass[i]
         om = spin[i]

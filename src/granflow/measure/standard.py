@@ -66,9 +66,9 @@ from .flight import free_flight
 from .profiles import PROFILE_FIELDS, DepthProfile
 from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
-from .strips import PI, _disk_strips, _index, _scratch_len
+from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 
-_COMPILED_DEPS = "398a2d4de5c33ede"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "c30177c9c5627139"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
@@ -116,10 +116,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
     cy = 0.0
     disk = kernel == KERNEL_DISK
     strips = do_prof or (do_stress and disk)
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
         m = mass[i]
         x, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
@@ -135,8 +132,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
         cy += m * (y + wrap[i, 1] * ly_eff)
         if not (do_prof or do_stress):
             continue
-        if periodic:
-            y = y0 + (y - y0) % (n_p * w)
+        y = _wrap_y(y, y0, n_p, w, periodic)
         r = radius[i]
         wpa = m / (PI * r * r)
         g = inn / m

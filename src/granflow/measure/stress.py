@@ -70,10 +70,10 @@ from ..engine import loop as L
 from ..errors import NotComputedError
 from .flight import free_flight
 from .profiles import _duplicate, _field_properties, _max_height, _StripResults, grid_for
-from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
+from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "15cde63cffd3bd3c"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "c45e6066656a8efb"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
@@ -108,15 +108,10 @@ def _add_kinetic(acc, kk, wm, u, v, m1):
 @njit(cache=True)
 def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic, kernel,
                     acc):
-    period = n * w
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
         _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
-        if periodic:
-            y = y0 + (y - y0) % period
+        y = _wrap_y(y, y0, n, w, periodic)
         m = mass[i]
         if kernel == KERNEL_LINE:
             k = int(math.floor((y - y0) / w))

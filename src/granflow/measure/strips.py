@@ -87,10 +87,20 @@ def disk_strip_areas(yc, r, y0, w, n):
 
 
 @njit(cache=True, inline="always")
-def _scratch_len(radius, w):
-    """Length of the scratch arrays of :func:`_disk_strips`: a disk of radius up to
-    ``max(radius)`` overlaps at most ``floor(2 r / w) + 2`` strips of width ``w``."""
-    return int(math.floor(2.0 * radius.max() / w)) + 2
+def _wrap_y(y, y0, n, w, periodic):
+    """``y`` on a grid of ``n`` strips of width ``w`` from ``y0``: wrapped into the period
+    ``[y0, y0 + n w)`` if the grid is periodic, as it is otherwise."""
+    if periodic:
+        return y0 + (y - y0) % (n * w)
+    return y
+
+
+@njit(cache=True, inline="always")
+def _strip_scratch(radius, w):
+    """The scratch arrays ``(ks, das, dm1s)`` of :func:`_disk_strips`: a disk of radius up
+    to ``max(radius)`` overlaps at most ``floor(2 r / w) + 2`` strips of width ``w``."""
+    ns = int(math.floor(2.0 * radius.max() / w)) + 2
+    return np.empty(ns, np.int64), np.empty(ns), np.empty(ns)
 
 
 @njit(cache=True, inline="always")
