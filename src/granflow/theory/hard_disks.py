@@ -254,6 +254,19 @@ def liu_g2(nu):
     return _scalar_or_array(num / (1.0 - nu) ** 2)
 
 
+def _virial_sum(nu, n_max: int, first: float, drop: int) -> np.ndarray:
+    """``first + sum_{n=2}^{n_max} (B_n / B_2^(n-1)) (2 nu)^(n - drop)``: the virial
+    series of Z (``first = 1``, ``drop = 1``) or of its contact value (0, 2)."""
+    if not 2 <= n_max <= 10:
+        raise ValueError("n_max must be between 2 and 10")
+    nu = _area_fraction(nu)
+    y = 2.0 * nu
+    s = np.full_like(nu, first)
+    for n in range(2, n_max + 1):
+        s = s + HARD_DISK_REDUCED_VIRIAL_COEFFICIENTS[n] * y ** (n - drop)
+    return s
+
+
 def virial_Z(nu, n_max: int = 10):
     """Truncated virial series of the hard-disk fluid.
 
@@ -266,14 +279,7 @@ def virial_Z(nu, n_max: int = 10):
     >>> round(float(virial_Z(0.1, n_max=3)), 6)   # 1 + 0.2 + 0.782004 * 0.04
     1.23128
     """
-    if not 2 <= n_max <= 10:
-        raise ValueError("n_max must be between 2 and 10")
-    nu = _area_fraction(nu)
-    y = 2.0 * nu
-    z = np.ones_like(nu)
-    for n in range(2, n_max + 1):
-        z = z + HARD_DISK_REDUCED_VIRIAL_COEFFICIENTS[n] * y ** (n - 1)
-    return _scalar_or_array(z)
+    return _scalar_or_array(_virial_sum(nu, n_max, 1.0, 1))
 
 
 def virial_g2(nu, n_max: int = 10):
@@ -282,14 +288,7 @@ def virial_g2(nu, n_max: int = 10):
     >>> round(float(virial_g2(0.0)), 12)
     1.0
     """
-    if not 2 <= n_max <= 10:
-        raise ValueError("n_max must be between 2 and 10")
-    nu = _area_fraction(nu)
-    y = 2.0 * nu
-    g = np.zeros_like(nu)
-    for n in range(2, n_max + 1):
-        g = g + HARD_DISK_REDUCED_VIRIAL_COEFFICIENTS[n] * y ** (n - 2)
-    return _scalar_or_array(g)
+    return _scalar_or_array(_virial_sum(nu, n_max, 0.0, 2))
 
 
 def g2_from_Z(Z, nu):
