@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 
+import numpy as np
 import pytest
 from hypothesis import settings
 
@@ -66,3 +67,16 @@ def elastic_box_sim() -> Simulation:
 def scaled(n: int) -> int:
     """``n`` scaled by ``GRANFLOW_SLOW_SCALE`` (at least 1)."""
     return max(1, math.ceil(n * SLOW_SCALE))
+
+
+def assert_same_checkpoint(ca, cb) -> None:
+    """Two complete checkpoints (:func:`granflow.io.checkpoint.read_checkpoint`) hold the
+    same state and engine arrays, bit for bit, and the same observers on the same
+    schedule."""
+    assert ca.complete and cb.complete
+    for k in cb.state:
+        np.testing.assert_array_equal(ca.state[k], cb.state[k], err_msg=k)
+    for k in cb.engine:
+        np.testing.assert_array_equal(ca.engine[k], cb.engine[k], err_msg=k)
+    assert [(r.key, r.next_time, r.next_count) for r in ca.observers] == \
+        [(r.key, r.next_time, r.next_count) for r in cb.observers]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_same_checkpoint
 
 from granflow import Config, Simulation
 from granflow.io.checkpoint import CheckpointError, checkpoint_info, read_checkpoint
@@ -80,15 +81,8 @@ def _compare_dirs(a: Path, b: Path) -> None:
         pa, pb = a / name, b / name
         if name == "checkpoint.h5":
             ca, cb = read_checkpoint(pa), read_checkpoint(pb)
-            assert ca.complete and cb.complete
-            for k in cb.state:
-                np.testing.assert_array_equal(ca.state[k], cb.state[k], err_msg=k)
-            for k in cb.engine:
-                np.testing.assert_array_equal(ca.engine[k], cb.engine[k], err_msg=k)
-            assert len(ca.observers) == len(cb.observers)
+            assert_same_checkpoint(ca, cb)
             for ra, rb in zip(ca.observers, cb.observers, strict=True):
-                assert (ra.key, ra.next_time, ra.next_count) == (rb.key, rb.next_time,
-                                                                 rb.next_count)
                 if rb.state is not None:
                     assert ra.state.keys() == rb.state.keys()
                     for k, v in rb.state.items():

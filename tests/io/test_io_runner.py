@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Bomb
+from conftest import Bomb, assert_same_checkpoint
 
 from granflow import Config, Simulation
 from granflow import runner as R
@@ -23,14 +23,7 @@ def _cfg(**output) -> Config:
 
 
 def _same_checkpoints(a, b) -> None:
-    ca, cb = read_checkpoint(a), read_checkpoint(b)
-    assert ca.complete and cb.complete
-    for k in cb.state:
-        np.testing.assert_array_equal(ca.state[k], cb.state[k], err_msg=k)
-    for k in cb.engine:
-        np.testing.assert_array_equal(ca.engine[k], cb.engine[k], err_msg=k)
-    assert [(r.key, r.next_time, r.next_count) for r in ca.observers] == \
-        [(r.key, r.next_time, r.next_count) for r in cb.observers]
+    assert_same_checkpoint(read_checkpoint(a), read_checkpoint(b))
 
 
 def _summary(d) -> dict:
