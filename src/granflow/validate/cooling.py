@@ -124,6 +124,15 @@ class HaffRun:
     seconds: float
 
 
+def _run_to(sim: Simulation, p0: int, s: float, n: int) -> None:
+    """Run ``sim`` on to ``s`` collisions per particle (``s n / 2`` pair collisions,
+    rounded) since it had ``p0`` pair collisions; no further if it is there already."""
+    target = int(round(s * n / 2))
+    done = sim.counters["pair_collisions"] - p0
+    if target > done:
+        sim.run(collisions=target - done)
+
+
 def haff_runs(quick: bool, s_rate: float = 10.0) -> tuple[HaffRun, ...]:
     return _haff_runs(_sizes(SIZES, quick), s_rate)
 
@@ -150,10 +159,7 @@ def _haff_runs(sz: CoolSizes, s_rate: float) -> tuple[HaffRun, ...]:
         grid = np.arange(0.0, s_rate + 0.5, 1.0)
         loc = []
         for sk in grid:
-            target = int(round(sk * n / 2))
-            done = sim.counters["pair_collisions"] - p0
-            if target > done:
-                sim.run(collisions=target - done)
+            _run_to(sim, p0, sk, n)
             k, _ = peculiar_kinetic(sim)
             loc.append(local_temperature(sim, m_cells) / (k / (n - 1)))
         # T at the Haff time t0 (T_Haff = T0/4 there)
@@ -260,10 +266,7 @@ def _rough_runs(b: float, sz: CoolSizes, s_max: float, ds: float) -> tuple[Rough
         p0 = sim.counters["pair_collisions"]
         s_list, tl, tg, tr = [], [], [], []
         for sk in grid:
-            target = int(round(sk * n / 2))
-            done = sim.counters["pair_collisions"] - p0
-            if target > done:
-                sim.run(collisions=target - done)
+            _run_to(sim, p0, sk, n)
             k_tr, k_rot = peculiar_kinetic(sim)
             s_list.append(2.0 * (sim.counters["pair_collisions"] - p0) / n)
             tl.append(local_temperature(sim, m_cells))
