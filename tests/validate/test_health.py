@@ -31,6 +31,9 @@ def test_determinism_check_can_fail():
     a.run(collisions=1000)
     b.run(collisions=1000)
     assert H._differences(a, b)
+    r = H._identical(a, b, 0.0, name="n", quantity="q", source="s", basis="b", note="two seeds")
+    assert not r.passed and r.value == len(H._differences(a, b))
+    assert r.note.startswith("two seeds; differ: [") and "'pos'" in r.note
 
 
 def test_observer_invariance():

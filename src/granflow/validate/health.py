@@ -76,6 +76,18 @@ def _differences(a: Simulation, b: Simulation) -> list[str]:
     return [k for k in fa if not np.array_equal(fa[k], fb[k])]
 
 
+def _identical(a: Simulation, b: Simulation, w0: float, *, name: str, quantity: str,
+               source: str, basis: str, note: str) -> CheckResult:
+    """The check that runs ``a`` and ``b`` ended bit-identical: its value is the number of
+    state arrays that differ (named in the note); ``w0`` is the check's start."""
+    diff = _differences(a, b)
+    return CheckResult(
+        name=name, quantity=quantity, reference=0.0, source=source, value=float(len(diff)),
+        stderr=math.nan, tolerance="bit-identical", passed=not diff, n_particles=a.state.n,
+        basis=basis, note=note + (f"; differ: {diff}" if diff else ""), group="health",
+        seconds=_time.perf_counter() - w0)
+
+
 class _Nop:
     wants_log = False
 
@@ -94,14 +106,11 @@ def check_determinism(quick: bool = True, collisions: int = 200_000) -> CheckRes
     a.run(collisions=collisions)
     b = Simulation(cfg)
     b.run(collisions=collisions)
-    diff = _differences(a, b)
-    return CheckResult(
-        name="determinism", quantity="arrays differing after two identical runs",
-        reference=0.0, source="same seed, same machine", value=float(len(diff)),
-        stderr=math.nan, tolerance="bit-identical", passed=not diff, n_particles=a.state.n,
-        basis="a run is a function of config and seed",
-        note=(f"base case, {collisions} collisions" + (f"; differ: {diff}" if diff else "")),
-        group="health", seconds=_time.perf_counter() - w0)
+    return _identical(a, b, w0, name="determinism",
+                      quantity="arrays differing after two identical runs",
+                      source="same seed, same machine",
+                      basis="a run is a function of config and seed",
+                      note=f"base case, {collisions} collisions")
 
 
 def check_observer_invariance(quick: bool = True, time: float = 200.0) -> CheckResult:
@@ -115,12 +124,9 @@ def check_observer_invariance(quick: bool = True, time: float = 200.0) -> CheckR
     b = Simulation(cfg)
     b.attach(_Nop(), Periodic(0.37))
     b.run(time=time)
-    diff = _differences(a, b)
-    return CheckResult(
-        name="observer invariance", quantity="arrays differing with/without an observer",
-        reference=0.0, source="architecture.md", value=float(len(diff)),
-        stderr=math.nan, tolerance="bit-identical", passed=not diff, n_particles=a.state.n,
-        basis="\"Observers never change the trajectory\"",
-        note=(f"box nu=0.5, time {time:g}: {a.collisions} vs {b.collisions} collisions"
-              + (f"; differ: {diff}" if diff else "")),
-        group="health", seconds=_time.perf_counter() - w0)
+    return _identical(a, b, w0, name="observer invariance",
+                      quantity="arrays differing with/without an observer",
+                      source="architecture.md",
+                      basis="\"Observers never change the trajectory\"",
+                      note=f"box nu=0.5, time {time:g}: {a.collisions} vs {b.collisions} "
+                           "collisions")
