@@ -58,10 +58,11 @@ import numpy as np
 from numba import njit
 
 from ..errors import NotComputedError
-from .strips import StripGrid, _disk_strips, _index, _scratch_len
+from .flight import free_flight
+from .strips import StripGrid, _disk_strips, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "8b92db9425005a31"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "54a3af8e15a32881"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 
@@ -79,8 +80,7 @@ NS = 4
 def _max_height(t, pos, vel, tref, gy, radius):
     m = -np.inf
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau + radius[i]
+        y = free_flight(i, t, pos, vel, tref, 0.0, gy)[1] + radius[i]
         if y > m:
             m = y
     return m
@@ -108,18 +108,10 @@ def _add_strip(acc, kk, da, dm1, wm, u, v, om, g):
 def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, periodic,
             wall_lo, wall_hi, acc, scal):
     """Add one sample (the state extrapolated to time t) into acc[NQ, n], scal[NS]."""
-    period = n * w
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
-        if periodic:
-            y = y0 + (y - y0) % period
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
+        y = _wrap_y(y, y0, n, w, periodic)
         r = radius[i]
         m = mass[i]
         om = spin[i]
@@ -163,7 +155,30 @@ PROFILE_FIELDS: dict[str, tuple[str, str]] = {
 }
 
 
-class DepthProfile:
+class _StripResults:
+    """What :class:`DepthProfile` and :class:`~granflow.measure.stress.StressProfile`
+    share: a field's profile and its error, computed once from the block sums
+    (``_compute``, after ``_need``) and cached read-only."""
+
+    _cache: dict[str, np.ndarray]
+
+    def _need(self) -> None:
+        raise NotImplementedError
+
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        raise NotImplementedError
+
+    def _result(self, name: str, err: bool) -> np.ndarray:
+        self._need()
+        key = name + ("_err" if err else "")
+        if key not in self._cache:
+            out = np.asarray(self._compute(name, err), dtype=float)
+            out.setflags(write=False)
+            self._cache[key] = out
+        return self._cache[key]
+
+
+class DepthProfile(_StripResults):
     """Depth profiles over strips of a :class:`~granflow.measure.strips.StripGrid`.
 
     Parameters
@@ -386,24 +401,15 @@ class DepthProfile:
             "chi": lambda S: overburden(S) / (tuu(S) + tvv(S)),
         }
 
-    def _result(self, name: str, err: bool) -> np.ndarray:
-        self._need()
-        key = name + ("_err" if err else "")
-        if key not in self._cache:
-            F = self._functions()[name]
-            k = self.n_strips
-            if name in ("P", "chi") and self.gravity[1] == 0.0:
-                out = np.full(k, np.nan)
-            else:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    if err:
-                        out = self._acc.error(F)[:k]
-                    else:
-                        out = np.asarray(F(self._acc.mean))[:k]
-            out = np.asarray(out, dtype=float)
-            out.setflags(write=False)
-            self._cache[key] = out
-        return self._cache[key]
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        F = self._functions()[name]
+        k = self.n_strips
+        if name in ("P", "chi") and self.gravity[1] == 0.0:
+            return np.full(k, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if err:
+                return self._acc.error(F)[:k]
+            return np.asarray(F(self._acc.mean))[:k]
 
     def profile(self, name: str) -> np.ndarray:
         """The profile ``name`` (one of :data:`PROFILE_FIELDS`)."""
@@ -473,22 +479,23 @@ def _duplicate(t_last: float | None, t: float) -> bool:
     return t_last is not None and t - t_last <= 1e-9 * max(1.0, abs(t))
 
 
-def _add_properties() -> None:
-    for name in PROFILE_FIELDS:
+def _field_properties(cls: type, fields: dict[str, tuple[str, str]]) -> None:
+    """Properties ``name`` and ``name_err`` (its standard error) on ``cls`` for each of
+    ``fields`` (name -> (units, description))."""
+    for name, (units, long) in fields.items():
         def get(self, _n=name):
             return self._result(_n, False)
 
         def get_err(self, _n=name):
             return self._result(_n, True)
 
-        units, long = PROFILE_FIELDS[name]
         get.__doc__ = f"{long} ({units}), per strip."
         get_err.__doc__ = f"Standard error of :attr:`{name}`."
-        setattr(DepthProfile, name, property(get))
-        setattr(DepthProfile, name + "_err", property(get_err))
+        setattr(cls, name, property(get))
+        setattr(cls, name + "_err", property(get_err))
 
 
-_add_properties()
+_field_properties(DepthProfile, PROFILE_FIELDS)
 
 
 def grid_for(sim, width: float) -> StripGrid:

@@ -63,12 +63,13 @@ from ..simulation import Progress, SimulationError, run_to
 from ..triggers import Periodic
 from . import profiles as P
 from . import stress as S
+from .flight import free_flight
 from .profiles import PROFILE_FIELDS, DepthProfile
-from .steady import FlowSeries, SteadyState
+from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
-from .strips import PI, _disk_strips, _index, _scratch_len
+from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 
-_COMPILED_DEPS = "41d37ea27b0560cf"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "ab3aead053d2131e"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
@@ -116,17 +117,10 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
     cy = 0.0
     disk = kernel == KERNEL_DISK
     strips = do_prof or (do_stress and disk)
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        x = pos[i, 0] + (vel[i, 0] + 0.5 * gx * tau) * tau
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        x, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         om = spin[i]
         inn = inertia[i]
         mt += m
@@ -139,8 +133,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
         cy += m * (y + wrap[i, 1] * ly_eff)
         if not (do_prof or do_stress):
             continue
-        if periodic:
-            y = y0 + (y - y0) % (n_p * w)
+        y = _wrap_y(y, y0, n_p, w, periodic)
         r = radius[i]
         wpa = m / (PI * r * r)
         g = inn / m
@@ -173,13 +166,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
             if kc >= 0:
                 S._add_kinetic(sacc, kc, m, u, v, m * (y - (y0 + kcen * w)))
     if do_series:
-        row[0] = t
-        row[1] = mu / mt
-        row[2] = mv / mt
-        row[3] = ket
-        row[4] = ker
-        row[5] = my / mt
-        row[6] = 2.0 * ket / mt
+        _put_series_row(row, t, mt, mu, mv, ket, ker, my)
     return cx, cy, ket + ker
 
 

@@ -57,7 +57,10 @@ import numpy as np
 from numba import njit
 
 from ..errors import NotComputedError
+from .flight import free_flight
 from .uncertainty import BlockAverage
+
+_COMPILED_DEPS = "df66934fdba172a2"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend",
            "verdict_note"]
@@ -172,6 +175,20 @@ def trend(t, x, scale: float = 0.0) -> Trend:
                  tau)
 
 
+@njit(cache=True, inline="always")
+def _put_series_row(out, t, mt, mu, mv, ke, kr, my):
+    """Write one :class:`FlowSeries` row into ``out`` from the sums over the disks: total
+    mass ``mt``, momentum ``mu``, ``mv``, kinetic energies ``ke`` (translational), ``kr``
+    (rotational) and ``my`` (sum of m y)."""
+    out[0] = t
+    out[1] = mu / mt
+    out[2] = mv / mt
+    out[3] = ke
+    out[4] = kr
+    out[5] = my / mt
+    out[6] = 2.0 * ke / mt
+
+
 @njit(cache=True)
 def _series_row(t, pos, vel, tref, spin, mass, inertia, gx, gy, out):
     mt = 0.0
@@ -181,24 +198,15 @@ def _series_row(t, pos, vel, tref, spin, mass, inertia, gx, gy, out):
     kr = 0.0
     my = 0.0
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         mt += m
         mu += m * u
         mv += m * v
         ke += 0.5 * m * (u * u + v * v)
         kr += 0.5 * inertia[i] * spin[i] * spin[i]
         my += m * y
-    out[0] = t
-    out[1] = mu / mt
-    out[2] = mv / mt
-    out[3] = ke
-    out[4] = kr
-    out[5] = my / mt
-    out[6] = 2.0 * ke / mt
+    _put_series_row(out, t, mt, mu, mv, ke, kr, my)
 
 
 class FlowSeries:

@@ -68,11 +68,12 @@ from numba import njit
 
 from ..engine import loop as L
 from ..errors import NotComputedError
-from .profiles import _duplicate, _max_height, grid_for
-from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _scratch_len
+from .flight import free_flight
+from .profiles import _duplicate, _field_properties, _max_height, _StripResults, grid_for
+from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "2c8295f46dd1b043"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "7547fb09a69b6685"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
@@ -107,18 +108,10 @@ def _add_kinetic(acc, kk, wm, u, v, m1):
 @njit(cache=True)
 def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic, kernel,
                     acc):
-    period = n * w
-    ns = _scratch_len(radius, w)
-    ks = np.empty(ns, np.int64)
-    das = np.empty(ns)
-    dm1s = np.empty(ns)
+    ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
-        if periodic:
-            y = y0 + (y - y0) % period
+        _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
+        y = _wrap_y(y, y0, n, w, periodic)
         m = mass[i]
         if kernel == KERNEL_LINE:
             k = int(math.floor((y - y0) / w))
@@ -146,12 +139,10 @@ def _state_scalars(t, pos, vel, tref, spin, mass, inertia, wrap, lx, ly, gx, gy)
     cy = 0.0
     ke = 0.0
     for i in range(pos.shape[0]):
-        tau = t - tref[i]
         m = mass[i]
-        x = pos[i, 0] + (vel[i, 0] + 0.5 * gx * tau) * tau + wrap[i, 0] * lx
-        y = pos[i, 1] + (vel[i, 1] + 0.5 * gy * tau) * tau + wrap[i, 1] * ly
-        u = vel[i, 0] + gx * tau
-        v = vel[i, 1] + gy * tau
+        x, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
+        x += wrap[i, 0] * lx
+        y += wrap[i, 1] * ly
         cx += m * x
         cy += m * y
         ke += 0.5 * m * (u * u + v * v) + 0.5 * inertia[i] * spin[i] * spin[i]
@@ -177,6 +168,18 @@ def _records_ymax(rec, radius):
 def _share_line(lo, hi, a, b):
     ov = (hi if hi < b else b) - (lo if lo > a else a)
     return ov if ov > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy):
+    """Add the share ``s`` of a collision's stress ``c`` to strip ``k`` (if on the grid)."""
+    kk = _index(k, n, periodic)
+    if kk < 0:
+        return
+    acc[C_XX, kk] += s * cxx
+    acc[C_XY, kk] += s * cxy
+    acc[C_YX, kk] += s * cyx
+    acc[C_YY, kk] += s * cyy
 
 
 @njit(cache=True)
@@ -242,13 +245,7 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
                     s = _share_line(lo, hi, a, a + w) / span
                     if s <= 0.0:
                         continue
-                    kk = _index(k, n, periodic)
-                    if kk < 0:
-                        continue
-                    acc[C_XX, kk] += s * cxx
-                    acc[C_XY, kk] += s * cxy
-                    acc[C_YX, kk] += s * cyx
-                    acc[C_YY, kk] += s * cyy
+                    _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy)
         else:
             lo = min(y_from - r_from, y_to - r_to)
             hi = max(y_from + r_from, y_to + r_to)
@@ -285,13 +282,7 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
                 ga_from = gb_from
                 if s == 0.0:
                     continue
-                kk = _index(k, n, periodic)
-                if kk < 0:
-                    continue
-                acc[C_XX, kk] += s * cxx
-                acc[C_XY, kk] += s * cxy
-                acc[C_YX, kk] += s * cyx
-                acc[C_YY, kk] += s * cyy
+                _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy)
         kc = int(math.floor((y_contact - y0) / w))
         if not periodic:
             if kc >= n:
@@ -329,7 +320,7 @@ STRESS_FIELDS.update({
 })
 
 
-class StressProfile:
+class StressProfile(_StripResults):
     """Stress tensor, dissipation and wall forces per strip (see the module docstring).
 
     Attach to a :class:`~granflow.simulation.Simulation` with a periodic trigger: each
@@ -601,32 +592,27 @@ class StressProfile:
         fs["stress_ratio"] = lambda S: -fs["sigma_xy"](S) / fs["sigma_yy"](S)
         return fs
 
-    def _result(self, name: str, err: bool) -> np.ndarray:
-        self._need()
-        key = name + ("_err" if err else "")
-        if key not in self._cache:
-            F = self._functions()[name]
-            k = self.n_strips
-            with np.errstate(divide="ignore", invalid="ignore"):
-                if name.endswith("_kin"):
-                    # strips no disk ever visited have no kinetic stress (0, not 0/0)
-                    empty = self._acc.total[K_W, :k] == 0
-                else:
-                    empty = np.zeros(k, dtype=bool)
-                if err:
-                    out = np.asarray(self._acc.error(F))[:k]
-                else:
-                    out = np.asarray(F(self._acc.mean))[:k]
-                out = np.where(empty, 0.0, out)
-            out = np.asarray(out, dtype=float)
-            out.setflags(write=False)
-            self._cache[key] = out
-        return self._cache[key]
+    def _compute(self, name: str, err: bool) -> np.ndarray:
+        F = self._functions()[name]
+        k = self.n_strips
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if name.endswith("_kin"):
+                # strips no disk ever visited have no kinetic stress (0, not 0/0)
+                empty = self._acc.total[K_W, :k] == 0
+            else:
+                empty = np.zeros(k, dtype=bool)
+            if err:
+                out = np.asarray(self._acc.error(F))[:k]
+            else:
+                out = np.asarray(F(self._acc.mean))[:k]
+            return np.where(empty, 0.0, out)
 
     def profile(self, name: str) -> np.ndarray:
+        """The profile ``name`` (one of :data:`STRESS_FIELDS`)."""
         return self._result(name, False)
 
     def error(self, name: str) -> np.ndarray:
+        """The standard error of :meth:`profile` ``(name)``."""
         return self._result(name, True)
 
     @property
@@ -731,18 +717,4 @@ class StressProfile:
         self._cache.clear()
 
 
-def _add_properties() -> None:
-    for name, (units, long) in STRESS_FIELDS.items():
-        def get(self, _n=name):
-            return self._result(_n, False)
-
-        def get_err(self, _n=name):
-            return self._result(_n, True)
-
-        get.__doc__ = f"{long} ({units}), per strip."
-        get_err.__doc__ = f"Standard error of :attr:`{name}`."
-        setattr(StressProfile, name, property(get))
-        setattr(StressProfile, name + "_err", property(get_err))
-
-
-_add_properties()
+_field_properties(StressProfile, STRESS_FIELDS)
