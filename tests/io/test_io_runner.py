@@ -237,3 +237,55 @@ def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, phase):
     # the two intervals: the probe's and the averaging window's, both from measured rates
     ds = read_checkpoint(tmp_path / "ref").measure
     assert ds["plan_interval"] > 0 and ds["plan_interval_phase"] > 0
+
+
+@pytest.mark.parametrize("where", ["middle", "end"])
+def test_auto_interval_of_the_averaging_window_survives_a_resume_in_the_last_chunk(
+        tmp_path, no_figures, monkeypatch, where):
+    """The auto interval of the averaging window is the rate over the last transient chunk,
+    from the chunk's start: a checkpoint in the middle of that chunk, or exactly at its end
+    (where the rate from the checkpoint would be 0 collisions in 0 time, and the interval
+    the fallback 0.05), resumes to the uninterrupted run's files."""
+    from granflow.io.checkpoint import Checkpointer
+
+    cfg = Config(run={"collisions": 20_000},
+                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
+                 output={"checkpoint_time": 0.5, "checkpoint_interval": None})
+    ref = R.execute(cfg, tmp_path / "ref", observers=[CollisionBomb()])
+    plan = {k[5:]: v for k, v in read_checkpoint(tmp_path / "ref").measure.items()
+            if k.startswith("plan_")}
+    start, end = plan["last_c"], ref["transient_collisions"]  # the last chunk (c0 = 0)
+    assert 0 < start < end
+    if where == "middle":  # a checkpoint every 1,000 collisions, a crash half-way
+        bomb = CollisionBomb(at=(start + end) // 2)
+        init = Checkpointer.__init__
+
+        def every_1000_collisions(self, *a, **k):
+            init(self, *a, **k)
+            self.trigger = EveryCollisions(1000)
+
+        monkeypatch.setattr(Checkpointer, "__init__", every_1000_collisions)
+    else:
+        bomb = CollisionBomb()
+        poll = Checkpointer.poll
+
+        def poll_at_the_end(self, sim):  # a wall-clock checkpoint that falls at the end
+            if sim.collisions == end:
+                self.write(sim)
+                raise RuntimeError("boom")
+            return poll(self, sim)
+
+        monkeypatch.setattr(Checkpointer, "poll", poll_at_the_end)
+    with pytest.raises(RuntimeError, match="boom"):
+        R.execute(cfg, tmp_path / "a", observers=[bomb])
+    monkeypatch.undo()
+    ck = read_checkpoint(tmp_path / "a")
+    assert ck.measure["phase"] == "transient" and start < ck.collisions <= end
+    assert (ck.collisions == end) == (where == "end")
+    got = R.resume(tmp_path / "a", observers=[CollisionBomb()])
+    assert read_checkpoint(tmp_path / "a").measure["plan_interval"] == plan["interval"]
+    assert json.dumps({k: v for k, v in got.items() if "second" not in k}, sort_keys=True) \
+        == json.dumps({k: v for k, v in ref.items() if "second" not in k}, sort_keys=True)
+    _same_checkpoints(tmp_path / "a", tmp_path / "ref")
+    for name in ("profiles.csv", "series.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "ref" / name).read_bytes()

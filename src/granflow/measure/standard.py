@@ -367,7 +367,8 @@ class ChuteMeasurement:
                                                           p.collisions, p.time)))
 
         while self.phase == "transient":
-            self._plan.update(last_c=sim.collisions, last_t=sim.state.time)
+            # the chunk's start (last_c, last_t) was planned with the chunk: a resume in
+            # the middle of it, or exactly at its end, measures the same rate
             run_to(sim, self._plan["check_c"], self._plan["check_t"], progress=wrap)
             self._detect(self.detector, 0, True)
             # judge stationarity only on a history at least half as long as the window
@@ -470,7 +471,10 @@ class ChuteMeasurement:
             ct = min(ct, self._plan["max_t"])
         if self._plan["max_c"] is not None:
             cc = min(cc, self._plan["max_c"])
-        self._plan.update(check_t=ct, check_c=cc)
+        # where the chunk starts is part of its plan (saved with it): the auto interval
+        # at the end of the transient is the rate over the last chunk, from its start, not
+        # from wherever a resumed run took up the chunk
+        self._plan.update(check_t=ct, check_c=cc, last_c=c, last_t=t)
 
     # -- results ---------------------------------------------------------------------
     def steady_state(self) -> SteadyState:
