@@ -117,6 +117,8 @@ def test_checkpoint_without_particle_ids_resumes(tmp_path):
             v = f[f"engine/{k}"][...].astype(np.int64)
             del f[f"engine/{k}"]
             f[f"engine/{k}"] = v
+        f.attrs["format_version"] = 2  # what such files were: no digest
+        del f.attrs[C.DIGEST]
     b = read_checkpoint(p).simulation(CFG)
     np.testing.assert_array_equal(b.state.tag, np.arange(b.state.n))
     assert b.engine.count.dtype == np.int32
@@ -251,6 +253,138 @@ def test_flipped_bits_are_detected(tmp_path, good):
     bad.write_bytes(bytes(data))
     with pytest.raises(CheckpointError, match="flipped.h5"):
         read_checkpoint(bad)
+
+
+class Plan:
+    """Stands in for the measurement object: a state_dict of scalars and strings."""
+
+    def __init__(self) -> None:
+        self.d = {"phase": "transient", "plan_interval": 0.0123, "plan_check_c": 51_000,
+                  "plan_max_t": None, "plan_flag": True}
+
+    def state_dict(self):
+        return dict(self.d)
+
+
+def _flip(f, name: str) -> None:
+    """Change the scalar ``name`` (a dataset, or ``path@attr`` for an attribute) in place,
+    by one bit of its value where it is a number."""
+    if "@" in name:
+        obj, _, attr = name.partition("@")
+        o = f[obj] if obj else f
+        v = o.attrs[attr]
+        o.attrs[attr] = _flipped(v)
+    else:
+        ds = f[name]
+        ds[()] = _flipped(ds[()])
+
+
+def _flipped(v):
+    if isinstance(v, bytes | str):
+        s = v.decode() if isinstance(v, bytes) else v
+        return s[:-1] + chr(ord(s[-1]) ^ 1)
+    a = np.array(v).reshape(-1)
+    if a.dtype.kind == "b":
+        return ~a[0]
+    a.view(np.uint8)[0] ^= 1  # the lowest bit of the (little-endian) value
+    return a[0] if np.ndim(v) == 0 else a.reshape(np.shape(v))
+
+
+@pytest.mark.parametrize("name", [
+    "measure/plan_interval", "measure/plan_check_c", "measure/phase", "measure/plan_flag",
+    "measure/plan_max_t@kind", "@time", "@collisions", "@target_collisions", "@complete",
+    "@config_json", "state@box", "observers/000@next_time", "observers/000@interval",
+    "observers/000/state/fired", "observers/000/state/label", "runner@measure_driven"])
+def test_a_flipped_scalar_is_refused(tmp_path, name):
+    """Arrays have Fletcher-32 checksums; every scalar, string, None field and attribute
+    is covered by the file's digest: one flipped bit in any of them is refused on reading
+    (and by checkpoint_info), with the file's name, not resumed with different values."""
+    sim = Simulation(CFG)
+    sim.attach(Tally(), Periodic(0.37))
+    sim.run(collisions=2_000)
+    p = save_checkpoint(tmp_path / "c.h5", sim, target_collisions=20_000, measure=Plan(),
+                        runner={"measure": True, "measure_driven": True})
+    assert read_checkpoint(p).measure["plan_interval"] == 0.0123  # good as written
+    with h5py.File(p, "r+") as f:
+        _flip(f, name)
+    for reader in (read_checkpoint, checkpoint_info):
+        with pytest.raises(CheckpointError, match="damaged checkpoint.*digest") as ei:
+            reader(p)
+        assert str(p) in str(ei.value)
+
+
+def test_an_array_renamed_or_reshaped_is_refused(tmp_path, good):
+    with h5py.File(good, "r+") as f:
+        f.move("engine/diag", "engine/diag2")
+    with pytest.raises(CheckpointError, match="digest"):
+        read_checkpoint(good)
+
+
+def test_version_2_checkpoint_without_a_digest_is_read(tmp_path, good):
+    """Files written before the digest (format version 2) are read as before; a version-3
+    file without its digest is refused."""
+    ref = read_checkpoint(good)
+    v2, v3 = tmp_path / "v2.h5", tmp_path / "v3.h5"
+    for q, version in ((v2, 2), (v3, 3)):
+        q.write_bytes(good.read_bytes())
+        with h5py.File(q, "r+") as f:
+            del f.attrs[C.DIGEST]
+            f.attrs["format_version"] = version
+    old = read_checkpoint(v2)
+    assert old.format_version == 2 and old.collisions == ref.collisions
+    for k in ref.engine:
+        np.testing.assert_array_equal(old.engine[k], ref.engine[k])
+    assert checkpoint_info(v2)["collisions"] == ref.collisions
+    with pytest.raises(CheckpointError, match="has none"):
+        read_checkpoint(v3)
+
+
+def test_a_full_disk_fails_the_write_cleanly(tmp_path, monkeypatch):
+    """ENOSPC half-way through writing the file: a CheckpointError that says the disk is
+    full and that the previous checkpoint is intact; it is, and no temporary file is left."""
+    import errno
+
+    from granflow.io import files as F
+
+    sim = Simulation(CFG)
+    sim.run(collisions=500)
+    p = save_checkpoint(tmp_path / "c.h5", sim)
+    before = p.read_bytes()
+    sim.run(collisions=500)
+    real = F._write_all
+
+    def half_then_full(fd, data):
+        real(fd, memoryview(data)[: len(data) // 2])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(F, "_write_all", half_then_full)
+    with pytest.raises(CheckpointError) as ei:
+        save_checkpoint(p, sim)
+    msg = str(ei.value)
+    assert str(p) in msg and "No space left on device" in msg and "full" in msg
+    assert "previous checkpoint c.h5 is intact" in msg
+    assert p.read_bytes() == before
+    assert read_checkpoint(p).collisions == 500
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["c.h5"]
+
+
+def test_a_checkpoint_that_does_not_fit_is_not_started(tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    sim = Simulation(CFG)
+    sim.run(collisions=500)
+    p = save_checkpoint(tmp_path / "c.h5", sim)
+    before = p.read_bytes()
+    size = C.checkpoint_size(sim)
+    assert abs(size - len(before)) < 4096
+    du = namedtuple("du", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage",
+                        lambda d: du(10**9, 10**9, size + C.ROOM_MARGIN - 1))
+    with pytest.raises(CheckpointError, match=r"the disk is full \(.* bytes free, the "
+                       r"checkpoint needs .*previous checkpoint c.h5 is intact"):
+        save_checkpoint(p, sim)
+    assert p.read_bytes() == before
 
 
 def test_failed_write_keeps_last_good_checkpoint(tmp_path, monkeypatch):

@@ -12,10 +12,13 @@ continues exactly as the original would have. Random numbers are drawn only for 
 state (seeded by ``Config.seed``, stored in the config); if a Simulation ever carries an
 ``rng`` (a numpy ``Generator``), its bit-generator state is saved too.
 
-Files are written atomically (a temporary file in the same directory, fsync, rename), so a
-crash or a full disk during a write leaves the previous checkpoint intact. Reading a file
-that is not a granflow checkpoint, is truncated or corrupt, or comes from a newer format
-raises :class:`CheckpointError` naming the file and the problem, never an h5py traceback.
+A checkpoint is built in memory (HDF5's core driver), then written atomically (a temporary
+file in the same directory, fsync, rename, fsync of the directory), so a crash, a signal
+or a full disk during a write leaves the previous checkpoint intact; a write that does
+not fit on the disk is refused before it starts, and one that fails (``ENOSPC``) raises
+:class:`CheckpointError` saying so. Reading a file that is not a granflow checkpoint, is
+truncated or corrupt, or comes from a newer format raises :class:`CheckpointError` naming
+the file and the problem, never an h5py traceback.
 
 File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
 -----------------------------------------------------------------------------
@@ -26,7 +29,8 @@ File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
     ``time`` and ``collisions`` (where the run is), ``wall_seconds``,
     ``target_collisions`` (-1: none) and ``target_time`` (NaN: none) -- the run's goal,
     absolute (from t = 0, collision 0) -- ``complete`` (the run reached its goal),
-    ``interrupted`` (the signal that stopped it, or ""), ``rng_state`` (JSON or "").
+    ``interrupted`` (the signal that stopped it, or ""), ``rng_state`` (JSON or ""),
+    ``digest`` (version 3; see below).
 ``/state/<name>``
     ``pos vel spin radius mass inertia species tref wrap clock tag`` (float64 / int64,
     exactly as in memory: lazy positions at each particle's ``tref``, rows in storage
@@ -45,7 +49,10 @@ File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
 ``/runner``
     attributes for :mod:`granflow.runner` (how the run is driven).
 
-Arrays are stored with Fletcher-32 checksums, so flipped bits are detected on reading.
+Arrays are stored with Fletcher-32 checksums, so flipped bits are detected on reading. The
+rest -- every attribute, every scalar, string or ``None`` field, and the name, dtype and
+shape of every array -- is covered by ``digest``, a SHA-256 over a canonical serialisation
+of it (:func:`_digest`), checked on reading (version 3; a version-2 file has none).
 
 The observer state protocol
 ---------------------------
@@ -76,11 +83,13 @@ defines two methods::
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import hashlib
+import itertools
 import json
 import math
 import os
-import tempfile
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -90,13 +99,19 @@ import numpy as np
 from ..config import Config, ConfigError
 from ..engine import core
 from ..simulation import EveryCollisions, Periodic, Simulation
+from .files import write_bytes_atomic
 from .rundir import CHECKPOINT
 
 FORMAT = "granflow-checkpoint"
 #: 2: the event queue is a tournament tree (``engine/queue_t``, ``engine/queue_i``) instead
 #: of a heap (``engine/heap``, ``engine/where``); a version-1 file is read and its queue
 #: rebuilt from ``engine/ev_time`` (the tree is a function of its leaves)
-FORMAT_VERSION = 2
+#: 3: the root attribute ``digest`` (SHA-256 of everything Fletcher-32 does not cover:
+#: attributes, scalar/string/None fields, the arrays' names, dtypes and shapes), checked
+#: on reading; a version-2 file (no digest) is read as before
+FORMAT_VERSION = 3
+#: the root attribute holding the digest
+DIGEST = "digest"
 #: engine arrays rebuilt on loading, not read: the event queue is a function of
 #: ``engine/ev_time``, and its layout may change between versions (a file written before
 #: the leaves held groups of eight keys has a larger tree)
@@ -237,23 +252,70 @@ def _read_state_dict(group) -> dict[str, Any]:
     return out
 
 
-def _umask() -> int:
-    m = os.umask(0o022)
-    os.umask(m)
-    return m
+def _canon(v: Any) -> bytes:
+    """A value as h5py returns it (attribute or dataset), as bytes that differ whenever the
+    value, its type or its shape does."""
+    if isinstance(v, bytes):
+        return b"B" + v
+    if isinstance(v, str):
+        return b"S" + v.encode("utf-8", "surrogatepass")
+    a = np.asarray(v)
+    if a.dtype.kind == "O":
+        parts = [_canon(x) for x in a.ravel()]
+        return b"O" + repr(a.shape).encode() + b"".join(
+            len(x).to_bytes(8, "little") + x for x in parts)
+    return b"A" + a.dtype.str.encode() + repr(a.shape).encode() + \
+        np.ascontiguousarray(a).tobytes()
 
 
-def _fsync_path(path: str | Path, directory: bool = False) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0))
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+def _digest(f) -> str:
+    """SHA-256 (hex) of everything in the open file ``f`` that Fletcher-32 does not
+    protect: every object's name and attributes (but the root's ``digest``), every
+    dataset's dtype, shape and filter, and the value of every dataset without a checksum
+    (scalars, strings, ``None`` fields, empty arrays). Computed from what h5py reads back,
+    so writing and reading agree by construction."""
+    import h5py
+
+    h = hashlib.sha256()
+
+    def put(*parts: bytes) -> None:
+        for x in parts:
+            h.update(len(x).to_bytes(8, "little"))
+            h.update(x)
+
+    def one(name: str, o) -> None:
+        put(b"@" + name.encode())
+        for k in sorted(o.attrs):
+            if name == "/" and k == DIGEST:
+                continue
+            put(k.encode(), _canon(o.attrs[k]))
+        if isinstance(o, h5py.Dataset):
+            put(o.dtype.str.encode(), repr(o.shape).encode(), b"F" if o.fletcher32 else b"-")
+            if not o.fletcher32:
+                put(_canon(o[()]))
+
+    one("/", f)
+    names: list[str] = []
+    f.visit(names.append)
+    for n in sorted(names):
+        one(n, f[n])
+    return h.hexdigest()
+
+
+def _check_digest(f, p: Path, version: int) -> None:
+    """Raise :class:`CheckpointError` if the file's digest (version >= 3) is missing or
+    does not match its contents."""
+    if version < 3:
+        return  # written before the digest: nothing to check against
+    stored = f.attrs.get(DIGEST)
+    if stored is None:
+        raise CheckpointError(f"{p}: damaged checkpoint: format version {version} stores a "
+                              f"'{DIGEST}' attribute and this file has none")
+    if _str(stored) != _digest(f):
+        raise CheckpointError(
+            f"{p}: damaged checkpoint: its attributes and scalar fields do not match the "
+            "digest stored with them (a flipped bit, or an edited file), so it cannot be "
+            "trusted to continue the run; resume from a good copy, or start the run again")
 
 
 # --------------------------------------------------------------------------- records
@@ -398,32 +460,75 @@ def save_checkpoint(path: str | Path, sim: Simulation, *, target_collisions: int
 
     Raises :class:`CheckpointError` if the file cannot be written; the previous file at
     ``path`` is then left as it was."""
-    import h5py
-
     p = Path(path)
-    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        os.close(fd)
-        os.chmod(tmp, 0o666 & ~_umask())
-        with h5py.File(tmp, "w") as f:
-            _write(f, sim, target_collisions, target_time, measure, runner or {}, complete,
-                   interrupted, firing, wall_seconds)
-        _fsync_path(tmp)
-        os.replace(tmp, p)
-        tmp = None
-        _fsync_path(p.parent, directory=True)
+        data = _serialise(sim, target_collisions, target_time, measure, runner or {},
+                          complete, interrupted, firing, wall_seconds)
+        _check_room(p, len(data))
+        write_bytes_atomic(p, data)
     except CheckpointError:
         raise
-    except (OSError, ValueError, TypeError, RuntimeError) as err:
+    except OSError as err:
+        raise CheckpointError(_write_failed(p, err)) from err
+    except (ValueError, TypeError, RuntimeError) as err:
         raise CheckpointError(f"cannot write checkpoint {p}: {err}") from err
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
     return p
+
+
+_IMAGES = itertools.count()
+
+
+def _serialise(sim: Simulation, target_collisions, target_time, measure, runner, complete,
+               interrupted, firing, wall_seconds) -> bytes:
+    """The checkpoint file's bytes, built in memory (nothing touches the disk, and no
+    Python code runs inside HDF5 while it is built)."""
+    import h5py
+
+    name = f"granflow-checkpoint-{os.getpid()}-{next(_IMAGES)}.h5"  # in memory only
+    with h5py.File(name, "w", driver="core", backing_store=False) as f:
+        _write(f, sim, target_collisions, target_time, measure, runner, complete,
+               interrupted, firing, wall_seconds)
+        f.attrs[DIGEST] = _digest(f)
+        f.flush()
+        return bytes(f.id.get_file_image())
+
+
+def checkpoint_size(sim: Simulation, measure: Any = None) -> int:
+    """The size in bytes of a checkpoint of ``sim`` (its observers and ``measure`` as they
+    are now) -- what the disk must hold for the next one."""
+    return len(_serialise(sim, None, None, measure, {}, False, "", None, None))
+
+
+#: room left free beside a checkpoint (bytes): the file system's own needs, the run's
+#: small files
+ROOM_MARGIN = 1 << 20
+
+
+def _check_room(p: Path, size: int) -> None:
+    try:
+        free = shutil.disk_usage(p.parent).free
+    except OSError:
+        return  # cannot tell: try, and report the write's own error
+    if free < size + ROOM_MARGIN:
+        raise CheckpointError(
+            f"cannot write checkpoint {p}: the disk is full ({free:,d} bytes free, the "
+            f"checkpoint needs {size:,d} and {ROOM_MARGIN:,d} to spare)" + _intact(p)
+            + "; free some space, then continue from the last checkpoint")
+
+
+def _intact(p: Path) -> str:
+    return f"; the previous checkpoint {p.name} is intact" if p.is_file() else ""
+
+
+def _write_failed(p: Path, err: OSError) -> str:
+    """The message of a checkpoint write that failed with ``err``."""
+    if err.errno is None:
+        return f"cannot write checkpoint {p}: {err}" + _intact(p)
+    why = f"[Errno {err.errno}] {os.strerror(err.errno)}"
+    if err.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)):
+        why += " (the disk, or the quota, is full: free some space, then continue from " \
+               "the last checkpoint)"
+    return f"cannot write checkpoint {p}: {why}" + _intact(p)
 
 
 def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, complete,
@@ -476,10 +581,13 @@ def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, 
         has = hasattr(at.observer, "state_dict")
         o.attrs["stateful"] = bool(has)
         if has:
-            _write_state_dict(o.create_group("state"), at.observer.state_dict(),
-                              _qualname(at.observer))
+            _write_state_dict(o.create_group("state", track_order=True),
+                              at.observer.state_dict(), _qualname(at.observer))
     if measure is not None and hasattr(measure, "state_dict"):
-        _write_state_dict(f.create_group("measure"), measure.state_dict(), _qualname(measure))
+        # in the dict's order (version 3): what a load_state_dict builds from it keeps
+        # the original's order (the keys of a summary, say)
+        _write_state_dict(f.create_group("measure", track_order=True), measure.state_dict(),
+                          _qualname(measure))
     g = f.create_group("runner")
     for k, v in runner.items():
         g.attrs[k] = v
@@ -506,6 +614,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
                 raise CheckpointError(
                     f"{p}: checkpoint format version {version} is newer than this granflow "
                     f"reads ({FORMAT_VERSION}); upgrade granflow")
+            _check_digest(f, p, version)
             return _read(f, p, version)
     except CheckpointError:
         raise
@@ -617,9 +726,12 @@ def checkpoint_info(path: str | Path) -> dict[str, Any]:
         with f:
             if _str(f.attrs.get("format", "")) != FORMAT:
                 raise CheckpointError(f"{p}: not a granflow checkpoint")
+            version = int(f.attrs["format_version"])
+            if version <= FORMAT_VERSION:  # a newer file: its layout may differ
+                _check_digest(f, p, version)
             out = {}
             for k, v in f.attrs.items():
-                if k in ("config_toml", "config_json", "rng_state", "sim_attrs"):
+                if k in ("config_toml", "config_json", "rng_state", "sim_attrs", DIGEST):
                     continue
                 out[k] = _str(v) if isinstance(v, bytes | str) else (
                     v.item() if hasattr(v, "item") else v)
