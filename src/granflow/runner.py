@@ -12,7 +12,9 @@ A run directory (its layout: :mod:`granflow.io.rundir`) holds ``config.toml`` (t
 config), ``status.json`` (running, interrupted, failed or complete), ``summary.json``, the
 measurement files, ``checkpoint.h5`` (see :mod:`granflow.io.checkpoint`; written every
 ``output.checkpoint_interval`` wall seconds and/or ``output.checkpoint_time`` of simulated
-time, at the end, and on SIGINT/SIGTERM), if ``output.trajectory_interval`` is set,
+time, when the simulation ends (before the summary and the files, so that a run stopped
+while writing them resumes there), at the end, and on SIGINT/SIGTERM, which are honoured
+wherever they come), if ``output.trajectory_interval`` is set,
 ``trajectory.gsd`` or ``trajectory.xyz`` (see :mod:`granflow.io.trajectory`), and
 ``error.txt`` if the run ended early. :func:`execute` refuses a directory that already
 holds a run unless ``overwrite``; one process at a time runs into a directory.
@@ -37,10 +39,11 @@ from .io.checkpoint import (
     CHECKPOINT_NAME,
     Checkpointer,
     CheckpointError,
+    checkpoint_size,
     config_hash,
     read_checkpoint,
 )
-from .io.files import check_writable, write_json_atomic, write_text_atomic
+from .io.files import check_writable, interrupt, write_json_atomic, write_text_atomic
 from .simulation import Progress, Simulation
 
 __all__ = ["RunInterrupted", "execute", "resume", "run_to"]
@@ -110,18 +113,38 @@ def run_to(sim: Simulation, collisions: int | None = None, time: float | None = 
 
 
 class _Signals:
-    """Catch SIGINT/SIGTERM while a run is going: the first one sets :attr:`caught` (the
-    run stops at the next clean point), a second SIGINT interrupts at once."""
+    """SIGINT and SIGTERM for the whole of a run (setting up, the event loop, the files),
+    handled alike.
+
+    In the event loop (:attr:`deferred`) the first one sets :attr:`caught` and the run
+    stops at the next clean point (the progress hook writes a last checkpoint and raises
+    :class:`RunInterrupted`); a second SIGINT interrupts at once. Anywhere else
+    (setting up, the summary and the files, which follow a checkpoint of the loop's end)
+    the first one raises :class:`RunInterrupted` at once -- or, inside a section that must
+    not be broken into (:func:`granflow.io.files.uninterruptible`), at its end -- and a
+    later SIGINT raises ``KeyboardInterrupt``. :attr:`where` says what to report: the
+    checkpoint to continue from (None: none) and the run's time and collisions."""
 
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled and threading.current_thread() is threading.main_thread()
         self.caught = ""
+        self.deferred = False
+        self.raised = False
+        self.where: Callable[[], tuple[Path | None, float, int]] = lambda: (None, 0.0, 0)
         self._old: dict[int, Any] = {}
 
     def _handler(self, signum, frame) -> None:
-        if self.caught and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.caught = signal.Signals(signum).name
+        name = signal.Signals(signum).name
+        if self.deferred and not self.caught:
+            self.caught = name  # the hook stops the run at the next clean point
+            return
+        if self.deferred or self.raised:
+            if signum == signal.SIGINT:  # again: at once
+                interrupt(KeyboardInterrupt())
+            return
+        self.caught = self.caught or name
+        self.raised = True
+        interrupt(RunInterrupted(name, *self.where()))
 
     def __enter__(self) -> _Signals:
         if self.enabled:
@@ -161,10 +184,12 @@ class _Run:
 def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Iterable[Any],
              measure: bool, checkpoint: bool | None, trajectory: float | None | bool,
              resuming: bool, target_collisions: int | None,
-             target_time: float | None) -> _Run:
+             target_time: float | None, check_space: bool = False) -> _Run:
     for obs in observers:
         sim.attach(obs)
     meas = _attach_measurements(sim, config) if measure else None
+    if out is not None and check_space:  # before any file is made
+        _check_space(out, checkpoint_size(sim, meas))
     oc = config.output
     traj = None
     interval = oc.trajectory_interval if trajectory in (None, True) else trajectory
@@ -187,42 +212,59 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
 
 
 def _drive(r: _Run, progress: Callable[[Progress], None] | None,
-           handle_signals: bool) -> dict[str, Any]:
+           sig: _Signals) -> dict[str, Any]:
     sim = r.sim
     driven = r.meas is not None and hasattr(r.meas, "run")
-    with _Signals(handle_signals and r.ckpt is not None) as sig:
 
-        def hook(p: Progress) -> None:
-            if sig.caught:
-                path = r.ckpt.write(sim, interrupted=sig.caught) if r.ckpt else None
-                raise RunInterrupted(sig.caught, path, sim.state.time, sim.collisions)
-            if r.ckpt is not None:
-                r.ckpt.poll(sim)
-            if progress is not None:
-                progress(p if driven else dataclasses.replace(p, fraction=r.fraction(p)))
+    def stop() -> None:
+        sig.raised = True
+        path = r.ckpt.write(sim, interrupted=sig.caught) if r.ckpt else None
+        raise RunInterrupted(sig.caught, path, sim.state.time, sim.collisions)
 
+    def hook(p: Progress) -> None:
+        if sig.caught:
+            stop()
+        if r.ckpt is not None:
+            r.ckpt.poll(sim)
+        if progress is not None:
+            progress(p if driven else dataclasses.replace(p, fraction=r.fraction(p)))
+
+    try:
+        sig.deferred = True
         try:
             if driven:
                 r.meas.run(progress=hook)  # e.g. "until steady, then average"
             else:
                 run_to(sim, r.target_collisions, r.target_time, progress=hook)
-            if progress is not None:
-                progress(_writing(sim, r.out))
-            summary = sim.summary()
-            if r.meas is not None:
-                summary.update(r.meas.summary())
-            if r.out is not None:
-                if r.meas is not None:
-                    if r.config.output.figures:
-                        r.meas.write(r.out)
-                    else:
-                        r.meas.write(r.out, figures=False)
-                write_json_atomic(r.out / rundir.SUMMARY, summary)
+            if sig.caught:  # after the last progress report
+                stop()
+            # the loop's end, before the summary and the files (which may take long, and
+            # may be interrupted): a resume goes straight to them
             if r.ckpt is not None:
-                r.ckpt.write(sim, complete=True, wall_seconds=sim.wall_seconds)
+                r.ckpt.write(sim)
         finally:
-            if r.traj is not None:
-                r.traj.close()
+            sig.deferred = False
+        if sig.caught:  # between the checkpoint and here
+            stop()
+        last = r.ckpt.path if r.ckpt is not None else None
+        sig.where = lambda: (last, sim.state.time, sim.collisions)
+        if progress is not None:
+            progress(_writing(sim, r.out))
+        summary = sim.summary()
+        if r.meas is not None:
+            summary.update(r.meas.summary())
+        if r.out is not None:
+            if r.meas is not None:
+                if r.config.output.figures:
+                    r.meas.write(r.out)
+                else:
+                    r.meas.write(r.out, figures=False)
+            write_json_atomic(r.out / rundir.SUMMARY, summary)
+        if r.ckpt is not None:
+            r.ckpt.write(sim, complete=True, wall_seconds=sim.wall_seconds)
+    finally:
+        if r.traj is not None:
+            r.traj.close()
     return summary
 
 
@@ -234,10 +276,11 @@ def _writing(sim: Simulation, out: Path | None) -> Progress:
                     compile_seconds=sim.compile_seconds)
 
 
-def _check_space(out: Path, sim: Simulation) -> None:
-    """Fail before the run if the disk cannot hold a couple of checkpoints."""
-    need = 2 * (sum(a.nbytes for a in sim.engine.as_dict().values())
-                + 12 * sim.state.pos.nbytes) + (1 << 20)
+def _check_space(out: Path, checkpoint_bytes: int) -> None:
+    """Fail before the run if the disk cannot hold a couple of checkpoints of
+    ``checkpoint_bytes`` (everything one holds: the state, the engine, the observers' and
+    the measurement's accumulators)."""
+    need = 2 * int(checkpoint_bytes) + (1 << 20)
     try:
         free = shutil.disk_usage(out).free
     except OSError:  # pragma: no cover
@@ -266,12 +309,22 @@ def execute(config: Config, out_dir: str | Path | None = None,
 
     ``checkpoint`` (default ``config.output.checkpoint``) and ``trajectory`` (a simulated-time
     interval; default ``config.output.trajectory_interval``) override the config. With
-    ``handle_signals``, SIGINT/SIGTERM write a last checkpoint and raise
-    :class:`RunInterrupted`. The output directory is checked for writing (and for free
-    space) before any work starts. Returns the summary."""
-    if out_dir is None:
-        return _execute(config, None, progress, observers, measure, checkpoint, trajectory,
-                        handle_signals, None)
+    ``handle_signals``, SIGINT/SIGTERM raise :class:`RunInterrupted` wherever they come: in
+    the event loop at the next clean point, after a last checkpoint; while the summary and
+    the files are written at once (the checkpoint of the simulation's end is the one to
+    continue from; files are written atomically, so each is whole or not there). The
+    output directory is checked for writing (and for the free space two checkpoints take,
+    the measurement's included) before any work starts. Returns the summary."""
+    with _Signals(handle_signals) as sig:
+        if out_dir is None:
+            return _execute(config, None, progress, observers, measure, checkpoint,
+                            trajectory, sig, None)
+        return _execute_into(config, out_dir, progress, observers, measure, checkpoint,
+                             trajectory, sig, overwrite)
+
+
+def _execute_into(config, out_dir, progress, observers, measure, checkpoint, trajectory,
+                  sig, overwrite) -> dict[str, Any]:
     out = check_writable(out_dir)
     with rundir.RunLock(out, "run"):
         found = rundir.holds_run(out)
@@ -283,7 +336,7 @@ def execute(config: Config, out_dir: str | Path | None = None,
             rundir.clear_run(out)
         with rundir.RunRecord(out, "run", config_hash=config_hash(config)) as rec:
             return _execute(config, out, rec.progress(progress), observers, measure,
-                            checkpoint, trajectory, handle_signals, rec)
+                            checkpoint, trajectory, sig, rec)
 
 
 def _same_config(path: Path, config: Config) -> bool:
@@ -295,22 +348,22 @@ def _same_config(path: Path, config: Config) -> bool:
 
 
 def _execute(config: Config, out: Path | None, progress, observers, measure, checkpoint,
-             trajectory, handle_signals, rec: rundir.RunRecord | None) -> dict[str, Any]:
+             trajectory, sig: _Signals, rec: rundir.RunRecord | None) -> dict[str, Any]:
     if rec is not None:
         rec.begin()
     sim = Simulation(config)
     if rec is not None:
         rec.sim = sim
-    if out is not None:
-        _check_space(out, sim)
-        write_text_atomic(out / rundir.CONFIG, config.to_toml())
     rc = config.run
     tc = None if rc.collisions is None else sim.collisions + rc.collisions
     tt = None if rc.time is None else sim.state.time + rc.time
-    r = _prepare(sim, config, out, observers, measure, checkpoint, trajectory, False, tc, tt)
+    r = _prepare(sim, config, out, observers, measure, checkpoint, trajectory, False, tc, tt,
+                 check_space=True)
+    if out is not None:
+        write_text_atomic(out / rundir.CONFIG, config.to_toml())
     if rec is not None:
         rec.meas = r.meas
-    summary = _drive(r, progress, handle_signals)
+    summary = _drive(r, progress, sig)
     if rec is not None:
         rec.complete()
     return summary
@@ -334,12 +387,19 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
     Raises ``CheckpointError`` for a missing or damaged checkpoint, and
     :class:`~granflow.io.rundir.RunDirError` if another process is running into
     ``out_dir``. Ends like :func:`execute` (``status.json``, ``error.txt``)."""
-    out = Path(out_dir)
+    with _Signals(handle_signals) as sig:
+        return _resume_into(Path(out_dir), progress, config, force, observers, measure,
+                            trajectory, sig)
+
+
+def _resume_into(out: Path, progress, config, force, observers, measure, trajectory,
+                 sig: _Signals) -> dict[str, Any]:
     if not out.is_dir():
         raise CheckpointError(f"{out}: no such run directory")
     check_writable(out)
     with rundir.RunLock(out, "resume"):
         ck = read_checkpoint(out / CHECKPOINT_NAME)
+        sig.where = lambda: (ck.path, ck.time, ck.collisions)
         own = _own_config(out, ck, force and config is None) if config is None else None
         cfg = config if config is not None else ck.config
         same = ck.check_config(cfg, force)
@@ -351,8 +411,8 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
                 return json.loads(sp.read_text())
         with rundir.RunRecord(out, "resume", config_hash=config_hash(cfg)) as rec:
             return _resume(out, ck, cfg, same and own in (None, config_hash(cfg)), force,
-                           rec.progress(progress), observers, measure, trajectory,
-                           handle_signals, rec)
+                           rec.progress(progress), observers, measure, trajectory, sig,
+                           rec)
 
 
 def _own_config(out: Path, ck, force: bool) -> str | None:
@@ -381,10 +441,11 @@ def _own_config(out: Path, ck, force: bool) -> str | None:
 
 
 def _resume(out: Path, ck, cfg: Config, same: bool, force: bool, progress, observers,
-            measure, trajectory, handle_signals, rec: rundir.RunRecord) -> dict[str, Any]:
+            measure, trajectory, sig: _Signals, rec: rundir.RunRecord) -> dict[str, Any]:
     sim = ck.simulation(cfg, force=force)
     rec.sim = sim
-    _check_space(out, sim)
+    # the checkpoint holds all there is to save (the measurement's accumulators too)
+    _check_space(out, max(_file_size(ck.path), checkpoint_size(sim)))
     if measure is None:
         measure = bool(ck.runner.get("measure", True))
     r = _prepare(sim, cfg, out, observers, measure, None, trajectory, True,
@@ -403,9 +464,16 @@ def _resume(out: Path, ck, cfg: Config, same: bool, force: bool, progress, obser
     if not same:
         write_text_atomic(out / rundir.CONFIG, cfg.to_toml())
     ck.restore_observers(sim, measure=r.meas)
-    summary = _drive(r, progress, handle_signals)
+    summary = _drive(r, progress, sig)
     rec.complete()
     return summary
+
+
+def _file_size(p: Path) -> int:
+    try:
+        return p.stat().st_size
+    except OSError:
+        return 0
 
 
 def _attach_measurements(sim: Simulation, config: Config):

@@ -106,6 +106,7 @@ def _compare_dirs(a: Path, b: Path) -> None:
                 ja.pop(k, None)
                 jb.pop(k, None)
             assert ja == jb, name
+            assert list(ja) == list(jb), f"{name}: the keys in another order"
         elif name.endswith(".nc"):
             import xarray as xr
 

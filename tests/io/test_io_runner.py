@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -289,3 +290,125 @@ def test_auto_interval_of_the_averaging_window_survives_a_resume_in_the_last_chu
     _same_checkpoints(tmp_path / "a", tmp_path / "ref")
     for name in ("profiles.csv", "series.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "ref" / name).read_bytes()
+
+
+def test_a_disk_that_fills_up_ends_the_run_clearly_and_keeps_the_last_checkpoint(
+        tmp_path, no_figures, monkeypatch):
+    """The disk is full from the third checkpoint on: the run ends with a CheckpointError
+    that says so (not a crash in HDF5), the second checkpoint is intact, no temporary
+    file is left, and once there is room again the resume gives the uninterrupted run."""
+    import errno
+
+    from granflow.io import checkpoint as C
+    from granflow.io import files as F
+
+    cfg = _cfg()
+    ref = R.execute(cfg, tmp_path / "ref", observers=[Bomb()])
+    writes, full = [], []
+    real_atomic, real_write = C.write_bytes_atomic, F._write_all
+
+    def atomic(path, data):
+        writes.append(1)
+        if len(writes) == 3:
+            full.append(1)
+        return real_atomic(path, data)
+
+    def write_all(fd, data):
+        if full:
+            real_write(fd, memoryview(data)[: len(data) // 3])
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_write(fd, data)
+
+    monkeypatch.setattr(C, "write_bytes_atomic", atomic)
+    monkeypatch.setattr(F, "_write_all", write_all)
+    with pytest.raises(CheckpointError) as ei:
+        R.execute(cfg, tmp_path / "a", observers=[Bomb()])
+    msg = str(ei.value)
+    assert "No space left on device" in msg and "full" in msg
+    assert "checkpoint.h5 is intact" in msg
+    monkeypatch.undo()
+    ck = read_checkpoint(tmp_path / "a")
+    assert ck.time == 1.0 and not ck.complete  # the second one (t = 0.5, 1.0)
+    assert not [p.name for p in (tmp_path / "a").iterdir() if p.name.endswith(".tmp")]
+    got = R.resume(tmp_path / "a", observers=[Bomb()])
+    assert {k: v for k, v in got.items() if "second" not in k} == \
+        {k: v for k, v in ref.items() if "second" not in k}
+    _same_checkpoints(tmp_path / "a", tmp_path / "ref")
+
+
+def _free(monkeypatch, free: int) -> None:
+    import shutil
+    from collections import namedtuple
+
+    du = namedtuple("du", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: du(10**12, 10**12 - free, free))
+
+
+def test_the_space_check_counts_the_measurement(tmp_path, monkeypatch):
+    """Before the run, the disk must hold two checkpoints with everything in them: the
+    measurement's accumulators too, not only the particles and the engine."""
+    from granflow.io.checkpoint import checkpoint_size
+    from granflow.measure import attach_standard
+
+    cfg = Config(run={"collisions": 2000})
+    sim = Simulation(cfg)
+    need = 2 * checkpoint_size(sim, attach_standard(sim)) + (1 << 20)
+    _free(monkeypatch, need - 1)
+    with pytest.raises(OSError, match=f"only {need - 1:,d} bytes free, a run needs at least "
+                                      f"{need:,d}"):
+        R.execute(cfg, tmp_path / "a")
+    assert not (tmp_path / "a" / "config.toml").exists()
+    _free(monkeypatch, need)
+    R.execute(cfg, tmp_path / "b", checkpoint=False)
+
+
+def test_the_space_check_of_a_resume_counts_the_checkpoint_it_resumes(tmp_path, no_figures,
+                                                                        monkeypatch):
+    cfg = _cfg()
+    with pytest.raises(RuntimeError):
+        R.execute(cfg, tmp_path, observers=[Bomb(at=1.2)])
+    size = (tmp_path / CHECKPOINT_NAME).stat().st_size  # the measurement's series and all
+    need = 2 * size + (1 << 20)
+    _free(monkeypatch, need - 1)
+    before = (tmp_path / CHECKPOINT_NAME).read_bytes()
+    with pytest.raises(OSError, match="bytes free"):
+        R.resume(tmp_path, observers=[Bomb()])
+    assert (tmp_path / CHECKPOINT_NAME).read_bytes() == before
+
+
+def test_signals_outside_the_event_loop_interrupt_at_once_but_not_inside_hdf5():
+    """SIGINT and SIGTERM alike: in the event loop they are noted (the hook stops the run at
+    the next clean point); anywhere else (setting up, the files) they raise RunInterrupted
+    at once, except inside a section HDF5 writes through Python code, where they raise at
+    its end; then a second SIGTERM is ignored and a second SIGINT raises at once. (The
+    handler is called directly: a test may run off the main thread; the kill matrix sends
+    real signals.)"""
+    import signal
+
+    from granflow.io.files import uninterruptible
+
+    def fresh():
+        s = R._Signals(False)
+        s.where = lambda: (None, 1.5, 123)
+        return s
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        name = signal.Signals(signum).name
+        sig = fresh()
+        sig.deferred = True
+        sig._handler(signum, None)
+        assert sig.caught == name
+        sig = fresh()
+        with pytest.raises(R.RunInterrupted, match=f"interrupted by {name} at t = 1.5 "
+                                                   r"\(123 collisions\)"):
+            sig._handler(signum, None)
+        sig = fresh()
+        reached = []
+        with pytest.raises(R.RunInterrupted):
+            with uninterruptible():
+                sig._handler(signum, None)
+                reached.append(1)
+        assert reached == [1]
+        sig._handler(signal.SIGTERM, None)  # already stopping
+        with pytest.raises(KeyboardInterrupt):
+            sig._handler(signal.SIGINT, None)

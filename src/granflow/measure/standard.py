@@ -58,7 +58,7 @@ import numpy as np
 from numba import njit
 
 from ..io import rundir as RD
-from ..io.files import write_bytes_atomic, write_text_atomic
+from ..io.files import uninterruptible, write_bytes_atomic, write_text_atomic
 from ..simulation import Periodic, Progress, SimulationError
 from . import profiles as P
 from . import stress as S
@@ -87,6 +87,10 @@ AUTO_PROBE_COLLISIONS = 1000
 #: disks chatter at the collapse guard's floor speed, and the rate of such a burst gave an
 #: interval of 1e-6 (a run that samples for ever)
 AUTO_PROBE_TIME = 1.0
+
+#: the summary's keys about the transient (``until_steady``), in their order
+TRANSIENT_KEYS = ("transient_detected", "transient_end_time", "averaging_start_time",
+                  "transient_collisions", "transient_time")
 
 #: every variable of profiles.nc: name -> (units, long_name); each also has ``<name>_err``
 DATASET_FIELDS: dict[str, tuple[str, str]] = {
@@ -382,14 +386,12 @@ class ChuteMeasurement:
             capped = ((mc_ is not None and sim.collisions >= mc_)
                       or (mt_ is not None and sim.state.time >= mt_))
             if over or capped:
-                self.transient = {
-                    "transient_detected": bool(over),
-                    "transient_end_time": (self.detector.truncation_time if over
-                                           else math.nan),
-                    "averaging_start_time": sim.state.time,
-                    "transient_collisions": sim.collisions - self._plan["c0"],
-                    "transient_time": sim.state.time - self._plan["t0"],
-                }
+                self.transient = dict(zip(TRANSIENT_KEYS, (
+                    bool(over),
+                    self.detector.truncation_time if over else math.nan,
+                    sim.state.time,
+                    sim.collisions - self._plan["c0"],
+                    sim.state.time - self._plan["t0"]), strict=True))
                 if mc.sample_interval == "auto":  # the rate of the flow as it is now
                     self._set_interval(self._auto_interval(self._plan["last_c"],
                                                            self._plan["last_t"]))
@@ -669,7 +671,8 @@ class ChuteMeasurement:
         ds = self.dataset()
         ser = self.series_table()
         paths = []
-        data = ds.to_netcdf(engine="h5netcdf")
+        with uninterruptible():  # HDF5 writes through a Python file object here
+            data = ds.to_netcdf(engine="h5netcdf")
         paths.append(write_bytes_atomic(out / RD.PROFILES_NC, bytes(data)))
         cols = ["y"] + [v for v in ds.data_vars]
         table = np.column_stack([ds["y"].values] + [ds[v].values for v in ds.data_vars])
@@ -702,7 +705,10 @@ class ChuteMeasurement:
     def load_state_dict(self, d: dict) -> None:
         self.phase = str(d["phase"])
         self._plan = {k[5:]: v for k, v in d.items() if k.startswith("plan_")}
-        self.transient = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
+        tr = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
+        # in the order run() made them (a version-2 checkpoint gives them sorted): they are
+        # keys of summary.json and of profiles.nc's summary, which must come out the same
+        self.transient = {k: tr.pop(k) for k in TRANSIENT_KEYS if k in tr} | tr
         if "interval" in self._plan:  # the interval an auto run chose (and its phase)
             self._apply_interval(float(self._plan["interval"]),
                                  float(self._plan["interval_phase"]))
