@@ -188,9 +188,10 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
     for obs in observers:
         sim.attach(obs)
     meas = _attach_measurements(sim, config) if measure else None
-    if out is not None and check_space:  # before any file is made
-        _check_space(out, checkpoint_size(sim, meas))
     oc = config.output
+    saving = out is not None and (oc.checkpoint if checkpoint is None else checkpoint)
+    if out is not None and check_space:  # before any file is made
+        _check_space(out, checkpoint_size(sim, meas) if saving else 0)
     traj = None
     interval = oc.trajectory_interval if trajectory in (None, True) else trajectory
     if out is not None and interval:
@@ -200,7 +201,7 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
         traj = sim.attach(cls(out / rundir.trajectory_name(oc.trajectory_format), float(interval),
                               append=resuming))
     ckpt = None
-    if out is not None and (oc.checkpoint if checkpoint is None else checkpoint):
+    if saving:
         ckpt = Checkpointer(out / CHECKPOINT_NAME, oc.checkpoint_time, oc.checkpoint_interval,
                             target_collisions=target_collisions, target_time=target_time,
                             measure=meas,

@@ -412,3 +412,16 @@ def test_signals_outside_the_event_loop_interrupt_at_once_but_not_inside_hdf5():
         sig._handler(signal.SIGTERM, None)  # already stopping
         with pytest.raises(KeyboardInterrupt):
             sig._handler(signal.SIGINT, None)
+
+
+def test_the_auto_sampling_probe_reports_its_progress(tmp_path, no_figures):
+    """The probe that measures the collision rate goes through the runner's hook like every
+    other phase (it did not: no progress, no wall-clock checkpoint and no signal handled
+    until it was over, minutes for a large system)."""
+    cfg = Config(run={"collisions": 20_000},
+                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000})
+    seen = []
+    R.execute(cfg, None, progress=seen.append)
+    probe = [p for p in seen if p.phase == "probe"]
+    assert probe and probe[-1].detail.startswith("probe: 1,000 collisions")
+    assert [p.phase for p in seen].index("probe") < [p.phase for p in seen].index("transient")

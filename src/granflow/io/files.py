@@ -26,8 +26,12 @@ def uninterruptible() -> Iterator[None]:
     _CRITICAL[0] += 1
     try:
         yield
-    finally:
+    except BaseException:
         _CRITICAL[0] -= 1
+        if not _CRITICAL[0]:
+            _DEFERRED.clear()  # the section's own error goes on; no stale interrupt stays
+        raise
+    _CRITICAL[0] -= 1
     if not _CRITICAL[0] and _DEFERRED:
         err = _DEFERRED[0]
         _DEFERRED.clear()

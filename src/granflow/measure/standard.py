@@ -305,6 +305,34 @@ class ChuteMeasurement:
         if avg_c is None and avg_t is None:
             raise ValueError("measure: give run.collisions, run.time or "
                              "measure.average_collisions")
+        # the progress of the phase, for people (and the runner's hook: its checkpoints
+        # and signals), in every phase: the probe's too
+        def wrap(p: Progress) -> None:
+            if progress is None:
+                return
+            done = p.collisions - self._plan["c0"]
+            if self.phase == "probe":
+                frac = 0.0
+            elif self.phase == "transient":
+                mx = self._plan.get("max_c")
+                frac = 0.5 * done / (mx - self._plan["c0"]) if mx else 0.0
+                self._plan["frac0"] = frac
+            else:
+                cs = self._plan.get("avg_c0", self._plan["c0"])
+                end_c = self._plan.get("end_c")
+                end_t = self._plan.get("end_t")
+                fr = []
+                if end_c is not None and end_c > cs:
+                    fr.append((p.collisions - cs) / (end_c - cs))
+                ts = self._plan.get("avg_t0", self._plan["t0"])
+                if end_t is not None and end_t > ts:
+                    fr.append((p.time - ts) / (end_t - ts))
+                f0 = float(self._plan.get("frac0", 0.0))
+                frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
+            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
+                                         **phase_progress(self.phase, self._plan,
+                                                          p.collisions, p.time)))
+
         if self.phase == "new":
             c0, t0 = sim.collisions, sim.state.time
             self._plan = {"c0": c0, "t0": t0}
@@ -322,9 +350,9 @@ class ChuteMeasurement:
                 self.phase = "probe"
         if self.phase == "probe":
             cap = self._probe_cap()
-            run_to(sim, self._plan["probe_c"], None)
+            run_to(sim, self._plan["probe_c"], None, progress=wrap)
             if cap is None or sim.collisions < cap:
-                run_to(sim, cap, self._plan["probe_t"])
+                run_to(sim, cap, self._plan["probe_t"], progress=wrap)
             self._set_interval(self._auto_interval(self._plan["c0"], self._plan["t0"]))
             self.phase = "new"
         if self.phase == "new":
@@ -345,30 +373,6 @@ class ChuteMeasurement:
                                   end_t=None if avg_t is None else t0 + avg_t)
                 self.phase = "averaging"
                 self.series.mark("averaging")
-
-        def wrap(p: Progress) -> None:
-            if progress is None:
-                return
-            done = p.collisions - self._plan["c0"]
-            if self.phase == "transient":
-                mx = self._plan.get("max_c")
-                frac = 0.5 * done / (mx - self._plan["c0"]) if mx else 0.0
-                self._plan["frac0"] = frac
-            else:
-                cs = self._plan.get("avg_c0", self._plan["c0"])
-                end_c = self._plan.get("end_c")
-                end_t = self._plan.get("end_t")
-                fr = []
-                if end_c is not None and end_c > cs:
-                    fr.append((p.collisions - cs) / (end_c - cs))
-                ts = self._plan.get("avg_t0", self._plan["t0"])
-                if end_t is not None and end_t > ts:
-                    fr.append((p.time - ts) / (end_t - ts))
-                f0 = float(self._plan.get("frac0", 0.0))
-                frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
-            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
-                                         **phase_progress(self.phase, self._plan,
-                                                          p.collisions, p.time)))
 
         while self.phase == "transient":
             # the chunk's start (last_c, last_t) was planned with the chunk: a resume in
