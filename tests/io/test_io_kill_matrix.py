@@ -16,10 +16,15 @@ inside the child (``GRANFLOW_KILL``), so that it is exact and repeatable:
 * ``post``: the signal comes while the files are being written (after profiles.nc,
   before profiles.csv); ``setup``: while a resume is rebuilding the simulation.
 
-The non-slow cases are the ones that caught bugs (the end of the last transient chunk,
-whose auto sample interval a resume measured from the checkpoint; SIGTERM during the
-files and during set-up, which were ignored / fatal); the whole matrix is ``slow``, with
-``scaled(8)`` random moments (GRANFLOW_SLOW_SCALE).
+What the matrix caught: a checkpoint at the end of the last transient chunk (or in it)
+resumed with another auto sample interval (measured from the checkpoint, not the chunk's
+start); a resume in the averaging window wrote the summary's transient keys in another
+order; the probe never reached the runner's hook (a kill there did not land: no
+checkpoint, no signal handled); SIGINT/SIGTERM while the files were written were ignored
+(the run ended complete), and SIGTERM while a resume set up killed it with no record.
+
+The non-slow cases (about 40 s) are the ones that caught the worst of these; the whole
+matrix is ``slow``, with ``scaled(8)`` random moments (GRANFLOW_SLOW_SCALE).
 """
 
 from __future__ import annotations
