@@ -58,7 +58,7 @@ import numpy as np
 from numba import njit
 
 from ..io import rundir as RD
-from ..io.files import jsonable, write_bytes_atomic, write_text_atomic
+from ..io.files import jsonable, uninterruptible, write_bytes_atomic, write_text_atomic
 from ..simulation import Progress, SimulationError, run_to
 from ..triggers import Periodic
 from . import profiles as P
@@ -89,6 +89,10 @@ AUTO_PROBE_COLLISIONS = 1000
 #: disks chatter at the collapse guard's floor speed, and the rate of such a burst gave an
 #: interval of 1e-6 (a run that samples for ever)
 AUTO_PROBE_TIME = 1.0
+
+#: the summary's keys about the transient (``until_steady``), in their order
+TRANSIENT_KEYS = ("transient_detected", "transient_end_time", "averaging_start_time",
+                  "transient_collisions", "transient_time")
 
 #: every variable of profiles.nc: name -> (units, long_name); each also has ``<name>_err``
 DATASET_FIELDS: dict[str, tuple[str, str]] = {
@@ -287,6 +291,34 @@ class ChuteMeasurement:
         if avg_c is None and avg_t is None:
             raise ValueError("measure: give run.collisions, run.time or "
                              "measure.average_collisions")
+        # the progress of the phase, for people (and the runner's hook: its checkpoints
+        # and signals), in every phase: the probe's too
+        def wrap(p: Progress) -> None:
+            if progress is None:
+                return
+            done = p.collisions - self._plan["c0"]
+            if self.phase == "probe":
+                frac = 0.0
+            elif self.phase == "transient":
+                mx = self._plan.get("max_c")
+                frac = 0.5 * done / (mx - self._plan["c0"]) if mx else 0.0
+                self._plan["frac0"] = frac
+            else:
+                cs = self._plan.get("avg_c0", self._plan["c0"])
+                end_c = self._plan.get("end_c")
+                end_t = self._plan.get("end_t")
+                fr = []
+                if end_c is not None and end_c > cs:
+                    fr.append((p.collisions - cs) / (end_c - cs))
+                ts = self._plan.get("avg_t0", self._plan["t0"])
+                if end_t is not None and end_t > ts:
+                    fr.append((p.time - ts) / (end_t - ts))
+                f0 = float(self._plan.get("frac0", 0.0))
+                frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
+            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
+                                         **phase_progress(self.phase, self._plan,
+                                                          p.collisions, p.time)))
+
         if self.phase == "new":
             c0, t0 = sim.collisions, sim.state.time
             self._plan = {"c0": c0, "t0": t0}
@@ -304,9 +336,9 @@ class ChuteMeasurement:
                 self.phase = "probe"
         if self.phase == "probe":
             cap = self._probe_cap()
-            run_to(sim, self._plan["probe_c"], None)
+            run_to(sim, self._plan["probe_c"], None, progress=wrap)
             if cap is None or sim.collisions < cap:
-                run_to(sim, cap, self._plan["probe_t"])
+                run_to(sim, cap, self._plan["probe_t"], progress=wrap)
             self._set_interval(self._auto_interval(self._plan["c0"], self._plan["t0"]))
             self.phase = "new"
         if self.phase == "new":
@@ -328,32 +360,9 @@ class ChuteMeasurement:
                 self.phase = "averaging"
                 self.series.mark("averaging")
 
-        def wrap(p: Progress) -> None:
-            if progress is None:
-                return
-            done = p.collisions - self._plan["c0"]
-            if self.phase == "transient":
-                mx = self._plan.get("max_c")
-                frac = 0.5 * done / (mx - self._plan["c0"]) if mx else 0.0
-                self._plan["frac0"] = frac
-            else:
-                cs = self._plan.get("avg_c0", self._plan["c0"])
-                end_c = self._plan.get("end_c")
-                end_t = self._plan.get("end_t")
-                fr = []
-                if end_c is not None and end_c > cs:
-                    fr.append((p.collisions - cs) / (end_c - cs))
-                ts = self._plan.get("avg_t0", self._plan["t0"])
-                if end_t is not None and end_t > ts:
-                    fr.append((p.time - ts) / (end_t - ts))
-                f0 = float(self._plan.get("frac0", 0.0))
-                frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
-            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
-                                         **phase_progress(self.phase, self._plan,
-                                                          p.collisions, p.time)))
-
         while self.phase == "transient":
-            self._plan.update(last_c=sim.collisions, last_t=sim.state.time)
+            # the chunk's start (last_c, last_t) was planned with the chunk: a resume in
+            # the middle of it, or exactly at its end, measures the same rate
             run_to(sim, self._plan["check_c"], self._plan["check_t"], progress=wrap)
             self._detect(self.detector, 0, True)
             # judge stationarity only on a history at least half as long as the window
@@ -367,14 +376,12 @@ class ChuteMeasurement:
             capped = ((mc_ is not None and sim.collisions >= mc_)
                       or (mt_ is not None and sim.state.time >= mt_))
             if over or capped:
-                self.transient = {
-                    "transient_detected": bool(over),
-                    "transient_end_time": (self.detector.truncation_time if over
-                                           else math.nan),
-                    "averaging_start_time": sim.state.time,
-                    "transient_collisions": sim.collisions - self._plan["c0"],
-                    "transient_time": sim.state.time - self._plan["t0"],
-                }
+                self.transient = dict(zip(TRANSIENT_KEYS, (
+                    bool(over),
+                    self.detector.truncation_time if over else math.nan,
+                    sim.state.time,
+                    sim.collisions - self._plan["c0"],
+                    sim.state.time - self._plan["t0"]), strict=True))
                 if mc.sample_interval == "auto":  # the rate of the flow as it is now
                     self._set_interval(self._auto_interval(self._plan["last_c"],
                                                            self._plan["last_t"]))
@@ -460,7 +467,10 @@ class ChuteMeasurement:
             ct = min(ct, self._plan["max_t"])
         if self._plan["max_c"] is not None:
             cc = min(cc, self._plan["max_c"])
-        self._plan.update(check_t=ct, check_c=cc)
+        # where the chunk starts is part of its plan (saved with it): the auto interval
+        # at the end of the transient is the rate over the last chunk, from its start, not
+        # from wherever a resumed run took up the chunk
+        self._plan.update(check_t=ct, check_c=cc, last_c=c, last_t=t)
 
     # -- results ---------------------------------------------------------------------
     def steady_state(self) -> SteadyState:
@@ -656,7 +666,8 @@ class ChuteMeasurement:
         ds = self.dataset()
         ser = self.series_table()
         paths = []
-        data = ds.to_netcdf(engine="h5netcdf")
+        with uninterruptible():  # HDF5 writes through a Python file object here
+            data = ds.to_netcdf(engine="h5netcdf")
         paths.append(write_bytes_atomic(out / RD.PROFILES_NC, bytes(data)))
         cols = ["y"] + [v for v in ds.data_vars]
         table = np.column_stack([ds["y"].values] + [ds[v].values for v in ds.data_vars])
@@ -689,7 +700,10 @@ class ChuteMeasurement:
     def load_state_dict(self, d: dict) -> None:
         self.phase = str(d["phase"])
         self._plan = {k[5:]: v for k, v in d.items() if k.startswith("plan_")}
-        self.transient = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
+        tr = {k[10:]: v for k, v in d.items() if k.startswith("transient_")}
+        # in the order run() made them (a version-2 checkpoint gives them sorted): they are
+        # keys of summary.json and of profiles.nc's summary, which must come out the same
+        self.transient = {k: tr.pop(k) for k in TRANSIENT_KEYS if k in tr} | tr
         if "interval" in self._plan:  # the interval an auto run chose (and its phase)
             self._apply_interval(float(self._plan["interval"]),
                                  float(self._plan["interval_phase"]))
