@@ -68,7 +68,7 @@ CHILD = r"""
 import json, os, signal, sys
 import granflow.plots.profiles as _p
 _p.write_figures = lambda ds, out: []
-from granflow import runner as R, simulation as S
+from granflow import simulation as S
 from granflow.io import checkpoint as C
 from granflow.measure import standard as M
 
@@ -76,14 +76,14 @@ def _ckpt(sim):
     return next(a.observer for a in sim._attached if isinstance(a.observer, C.Checkpointer))
 
 record = os.environ.get("GRANFLOW_RECORD")
-if record:
-    _run_to = R.run_to
+if record:  # where each of the measurement's run_to calls ends
+    _run_to = M.run_to
     def run_to(sim, collisions=None, time=None, progress=None):
         _run_to(sim, collisions, time, progress)
         with open(record, "a") as f:
             f.write(json.dumps({"phase": _ckpt(sim).measure.phase, "c": sim.collisions,
                                 "t": sim.state.time}) + "\n")
-    R.run_to = run_to
+    M.run_to = run_to
 
 kill = json.loads(os.environ.get("GRANFLOW_KILL") or "null")
 if kill:
