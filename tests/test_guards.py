@@ -290,7 +290,7 @@ def test_a_verdict_survives_the_trip_to_another_process():
 
 
 def test_a_resumed_run_has_the_watchdog_of_the_uninterrupted_one(tmp_path):
-    from granflow.io.checkpoint import config_hash, read_checkpoint, save_checkpoint
+    from granflow.io.checkpoint import read_checkpoint, save_checkpoint
 
     a = Simulation(Config())
     a.run(collisions=250_000)  # two stall windows and many runaway looks
@@ -305,4 +305,4 @@ def test_a_resumed_run_has_the_watchdog_of_the_uninterrupted_one(tmp_path):
     assert (a._watch_mark, a._tau_ref, a._runaway_t) == (b._watch_mark, b._tau_ref, b._runaway_t)
     # the limit changes only whether a run stops early: a checkpoint written before
     # run.max_velocity existed (or with another value) still belongs to its run
-    assert config_hash(Config()) == config_hash(Config(run={"max_velocity": None}))
+    assert Config().trajectory_hash() == Config(run={"max_velocity": None}).trajectory_hash()

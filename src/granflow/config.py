@@ -19,6 +19,8 @@ granflow.config.ConfigError: invalid configuration:
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -55,6 +57,16 @@ BYTES_PER_STRIP = 150_000
 #: How a file says "no value" for a field whose default is a value (TOML has no null):
 #: ``collisions = "none"`` in ``[run]`` means no collision limit.
 NONE = "none"
+
+#: Config sections that do not change the trajectory, left out of
+#: :meth:`Config.trajectory_hash`.
+UNHASHED_SECTIONS = ("output",)
+#: Config fields (section, name) that do not change the trajectory either (only whether
+#: the run stops early), left out of :meth:`Config.trajectory_hash` too: a checkpoint
+#: written before they existed still belongs to its run.
+UNHASHED_FIELDS = (("run", "max_velocity"),)
+#: Hex digits of :meth:`Config.run_key` (a sweep's run directory names).
+RUN_KEY_LENGTH = 16
 
 #: ``engine.v_min`` may be at most this fraction of the config's velocity scale V
 #: (:meth:`Config.velocity_scale`). At V = sqrt(gR) (a chute) that is 0.1 sqrt(gR): a disk
@@ -649,6 +661,37 @@ class Config(_Section):
     def to_toml(self) -> str:
         return tomli_w.dumps(self.to_dict())
 
+    # -- identity ---------------------------------------------------------------------
+    def trajectory_hash(self) -> str:
+        """SHA-256 (64 hex digits) of what decides the trajectory: the resolved config
+        without :data:`UNHASHED_SECTIONS` and :data:`UNHASHED_FIELDS`. Two configs with
+        the same hash simulate the same run, so a checkpoint belongs to every config with
+        its hash (:mod:`granflow.io.checkpoint`).
+
+        >>> Config().trajectory_hash() == Config(output={"figures": False}).trajectory_hash()
+        True
+        """
+        d = self.model_dump(mode="python")
+        for k in UNHASHED_SECTIONS:
+            d.pop(k, None)
+        for sec, k in UNHASHED_FIELDS:
+            d.get(sec, {}).pop(k, None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+    def canonical_toml(self) -> str:
+        """The whole config as TOML with every table's keys sorted (what
+        :meth:`run_key` hashes)."""
+        return tomli_w.dumps(_sorted_tables(self.to_dict()))
+
+    def run_key(self, length: int = RUN_KEY_LENGTH) -> str:
+        """The first ``length`` hex digits of the SHA-256 of :meth:`canonical_toml`, every
+        field included: the name of a run's directory in a sweep (:mod:`granflow.sweep`).
+
+        >>> Config().run_key() == Config.from_toml(Config().to_toml()).run_key()
+        True
+        """
+        return hashlib.sha256(self.canonical_toml().encode()).hexdigest()[:length]
+
     @classmethod
     def from_toml(cls, text: str, where: str | None = None) -> Config:
         """Parse and validate TOML text (``where``, a file name, prefixes the errors)."""
@@ -798,3 +841,9 @@ def _format(err: ValidationError, prefix: str = "") -> str:
         else:
             lines.append(f"  {msg}")
     return "\n".join(lines)
+
+
+def _sorted_tables(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _sorted_tables(d[k]) for k in sorted(d)}
+    return d

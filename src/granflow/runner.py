@@ -41,7 +41,6 @@ from .io.checkpoint import (
     CheckpointError,
     checkpoint_info,
     checkpoint_size,
-    config_hash,
     read_checkpoint,
 )
 from .io.files import check_writable, interrupt, write_json_atomic, write_text_atomic
@@ -280,7 +279,7 @@ def _execute_into(config, out_dir, progress, observers, measure, checkpoint, tra
         if found:
             rundir.clear_run(out)
         with rundir.RunRecord(out, "run", checkpoint_info=checkpoint_info,
-                               config_hash=config_hash(config)) as rec:
+                               config_hash=config.trajectory_hash()) as rec:
             return _execute(config, out, rec.progress(progress), observers, measure,
                             checkpoint, trajectory, sig, rec)
 
@@ -356,8 +355,8 @@ def _resume_into(out: Path, progress, config, force, observers, measure, traject
 
                 return json.loads(sp.read_text())
         with rundir.RunRecord(out, "resume", checkpoint_info=checkpoint_info,
-                               config_hash=config_hash(cfg)) as rec:
-            return _resume(out, ck, cfg, same and own in (None, config_hash(cfg)), force,
+                               config_hash=cfg.trajectory_hash()) as rec:
+            return _resume(out, ck, cfg, same and own in (None, cfg.trajectory_hash()), force,
                            rec.progress(progress), observers, measure, trajectory, sig,
                            rec)
 
@@ -369,7 +368,7 @@ def _own_config(out: Path, ck, force: bool) -> str | None:
     if not p.is_file():
         return None
     try:
-        h = config_hash(Config.load(p))
+        h = Config.load(p).trajectory_hash()
     except (ConfigError, OSError) as err:
         if force:
             return ""

@@ -15,7 +15,6 @@ from granflow.io.checkpoint import (
     Checkpointer,
     CheckpointError,
     checkpoint_info,
-    config_hash,
     load_checkpoint,
     read_checkpoint,
     save_checkpoint,
@@ -157,7 +156,7 @@ def test_checkpoint_contents_and_info(tmp_path):
     assert ck.format_version == C.FORMAT_VERSION
     assert ck.collisions == 1000 and ck.time == sim.state.time
     assert ck.target_collisions == 20_000 and ck.target_time is None
-    assert ck.config_hash == config_hash(CFG) and not ck.complete
+    assert ck.config_hash == CFG.trajectory_hash() and not ck.complete
     assert set(ck.engine) == set(sim.engine.as_dict())
     info = checkpoint_info(p)
     assert info["n_particles"] == 40 and info["collisions"] == 1000
@@ -176,8 +175,9 @@ def test_time_limited_config_survives(tmp_path):
 
 
 def test_output_section_does_not_change_the_hash():
-    assert config_hash(CFG) == config_hash(CFG.updated(output={"checkpoint_interval": 5.0}))
-    assert config_hash(CFG) != config_hash(CFG.updated(collisions={"restitution": 0.7}))
+    other = CFG.updated(output={"checkpoint_interval": 5.0})
+    assert CFG.trajectory_hash() == other.trajectory_hash()
+    assert CFG.trajectory_hash() != CFG.updated(collisions={"restitution": 0.7}).trajectory_hash()
 
 
 def test_other_config_refused_unless_forced(tmp_path):

@@ -26,7 +26,7 @@ from granflow import runner as R
 from granflow.cli import app
 from granflow.cli.files import _format_info, run_info
 from granflow.io import rundir as RD
-from granflow.io.checkpoint import CheckpointError, config_hash, read_checkpoint
+from granflow.io.checkpoint import CheckpointError, read_checkpoint
 from granflow.plots.snapshot import load_frame
 from granflow.sweep.execute import run_status
 
@@ -300,7 +300,7 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
     # --force continues the checkpoint's run; its config replaces config.toml
     s = R.resume(a, force=True)
     assert s["seed"] == 2 and json.loads((a / "summary.json").read_text())["seed"] == 2
-    assert config_hash(Config.load(a / "config.toml")) == read_checkpoint(a).config_hash
+    assert Config.load(a / "config.toml").trajectory_hash() == read_checkpoint(a).config_hash
 
 
 def test_a_new_config_over_an_old_runs_files_is_not_already_complete(tmp_path):

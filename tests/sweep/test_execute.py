@@ -159,10 +159,9 @@ def test_dask_local_cluster_matches_local_processes(killed_and_resumed, tmp_path
     assert len({a[key]["time"] for key in a}) == 4  # the runs differ: not vacuous
     # each run's directory is named by the hash of the config it holds
     from granflow import Config
-    from granflow.sweep import config_hash
 
     for p in k.sweep.points():
-        assert config_hash(Config.load(tmp_path / "dask" / p.key / "config.toml")) == p.key
+        assert Config.load(tmp_path / "dask" / p.key / "config.toml").run_key() == p.key
     # the cache was warmed once, in the workers' shared NUMBA_CACHE_DIR
     log = (tmp_path / "dask" / "sweep.log").read_text()
     assert log.count(" warm ") == 1

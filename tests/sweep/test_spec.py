@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from granflow import Config
-from granflow.sweep import Sweep, SweepError, config_hash
-from granflow.sweep.spec import canonical_toml, expand_values
+from granflow.sweep import Sweep, SweepError
+from granflow.sweep.spec import expand_values
 
 SWEEP = """
 name = "t"
@@ -46,9 +46,9 @@ def test_base_from_file_and_hash(tmp_path):
     p = s.points()[0]
     assert p.config.run.collisions == 500 and p.config.seed == 3
     # the key is the hash of the resolved config, whatever the order of its keys
-    assert p.key == config_hash(Config.from_toml(p.config.to_toml()))
-    assert p.key == config_hash(Config(seed=3, run={"collisions": 500}))
-    assert canonical_toml(p.config) != canonical_toml(s.points()[1].config)
+    assert p.key == Config.from_toml(p.config.to_toml()).run_key()
+    assert p.key == Config(seed=3, run={"collisions": 500}).run_key()
+    assert p.config.canonical_toml() != s.points()[1].config.canonical_toml()
 
 
 @pytest.mark.parametrize("axes, words", [

@@ -25,7 +25,7 @@ File layout (format ``"granflow-checkpoint"``, version :data:`FORMAT_VERSION`)
 ``/`` attributes
     ``format``, ``format_version``, ``granflow_version``, ``created`` (ISO time),
     ``config_toml`` (the resolved config, for people), ``config_json`` (the same with the
-    ``None`` fields kept: what is read back), ``config_hash`` (:func:`config_hash`),
+    ``None`` fields kept: what is read back), ``config_hash`` (:meth:`Config.trajectory_hash`),
     ``time`` and ``collisions`` (where the run is), ``wall_seconds``,
     ``target_collisions`` (-1: none) and ``target_time`` (NaN: none) -- the run's goal,
     absolute (from t = 0, collision 0) -- ``complete`` (the run reached its goal),
@@ -129,27 +129,9 @@ OPTIONAL_STATE = ("tag",)
 #: (the jam check's window; the watchdog's window, reference pace and last look, so that
 #: a resumed run's watchdog looks when and as the uninterrupted run's does)
 SIM_ATTRS = ("_jam_mark", "_watch_mark", "_tau_ref", "_runaway_t")
-#: Config sections that do not change the trajectory, left out of :func:`config_hash`.
-UNHASHED_SECTIONS = ("output",)
-#: Config fields (section, name) that do not change the trajectory either (only whether
-#: the run stops early), left out of :func:`config_hash` too: a checkpoint written before
-#: they existed still belongs to its run.
-UNHASHED_FIELDS = (("run", "max_velocity"),)
 
 
 # --------------------------------------------------------------------------- helpers
-def config_hash(config: Config) -> str:
-    """SHA-256 of the resolved config without the ``output`` section and
-    :data:`UNHASHED_FIELDS` (which do not change the trajectory): two configs with the
-    same hash simulate the same run."""
-    d = config.model_dump(mode="python")
-    for k in UNHASHED_SECTIONS:
-        d.pop(k, None)
-    for sec, k in UNHASHED_FIELDS:
-        d.get(sec, {}).pop(k, None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
-
-
 def _config_json(config: Config) -> str:
     # JSON keeps None fields (a TOML round trip drops them, and a dropped None can come back
     # as a non-None default, e.g. run.collisions for a time-limited run)
@@ -367,11 +349,11 @@ class Checkpoint:
     def check_config(self, config: Config, force: bool = False) -> bool:
         """True if ``config`` simulates the same run as the checkpoint; raises
         :class:`CheckpointError` if it does not, unless ``force``."""
-        same = config_hash(config) == self.config_hash
+        same = config.trajectory_hash() == self.config_hash
         if not same and not force:
             raise CheckpointError(
                 f"{self.path}: the checkpoint was written by a different configuration "
-                f"(hash {self.config_hash[:12]}, this config {config_hash(config)[:12]}); "
+                f"(hash {self.config_hash[:12]}, this config {config.trajectory_hash()[:12]}); "
                 "resume with the checkpoint's own config, or force it (--force) to start "
                 "the new config from the checkpoint's state"
             )
@@ -547,7 +529,7 @@ def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, 
     a["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     a["config_toml"] = sim.config.to_toml()
     a["config_json"] = _config_json(sim.config)
-    a["config_hash"] = config_hash(sim.config)
+    a["config_hash"] = sim.config.trajectory_hash()
     a["time"] = st.time
     a["collisions"] = sim.collisions
     a["wall_seconds"] = float(sim.wall_seconds if wall_seconds is None else wall_seconds)
@@ -658,7 +640,7 @@ def _read(f, p: Path, version: int) -> Checkpoint:
     else:
         config = Config.from_toml(toml)
     h = _str(a["config_hash"])
-    if config_hash(config) != h:
+    if config.trajectory_hash() != h:
         raise CheckpointError(f"{p}: the stored configuration does not match its hash "
                               "(damaged file)")
     missing = [n for n in STATE_FIELDS if n not in f["state"]]

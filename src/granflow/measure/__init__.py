@@ -15,7 +15,7 @@ Public names
   :func:`delta_error` (:mod:`.errors`): Flyvbjerg & Petersen (1989) blocking with
   Jonsson's (2018) automatic plateau.
 * :class:`StripGrid`, :func:`circle_strip_area` (:mod:`.strips`).
-* :func:`attach_standard` / :class:`ChuteMeasurement` (:mod:`.standard`): what
+* :func:`attach_standard` / :class:`StandardMeasurement` (:mod:`.standard`): what
   ``granflow run`` uses: ``meas = attach_standard(sim, config); meas.run(progress=...);
   meas.summary(); meas.write(out_dir)``.
 
@@ -26,7 +26,7 @@ the state.
 """
 
 from .profiles import PROFILE_FIELDS, DepthProfile
-from .standard import DATASET_FIELDS, ChuteMeasurement, attach_standard
+from .standard import DATASET_FIELDS, StandardMeasurement, attach_standard
 from .steady import FlowSeries, SteadyState, Trend, mser, trend
 from .stress import STRESS_FIELDS, StressProfile
 from .strips import StripGrid, circle_strip_area, disk_strip_areas
@@ -44,7 +44,7 @@ __all__ = [
     "STRESS_FIELDS",
     "BlockAccumulator",
     "BlockAverage",
-    "ChuteMeasurement",
+    "StandardMeasurement",
     "DepthProfile",
     "FlowSeries",
     "NotComputedError",
@@ -60,3 +60,13 @@ __all__ = [
     "mser",
     "trend",
 ]
+
+
+def __getattr__(name: str):
+    if name == "ChuteMeasurement":  # its name until granflow 0.2; it works for every geometry
+        import warnings
+
+        warnings.warn("granflow.measure.ChuteMeasurement is now StandardMeasurement",
+                      DeprecationWarning, stacklevel=2)
+        return StandardMeasurement
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

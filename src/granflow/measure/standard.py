@@ -11,8 +11,8 @@ all sampling every ``measure.sample_interval`` (``"auto"``, the default: one sam
 ``max(100, N)`` collisions, at least 200 in the averaging window, from the collision rate
 of a short unsampled probe run, re-measured when averaging starts; samples are equally
 spaced in time, which is what an unbiased time average needs), and returns a
-:class:`ChuteMeasurement` (it works for every geometry; the chute is the paper's) whose
-:meth:`~ChuteMeasurement.run` drives the run:
+:class:`StandardMeasurement` (every geometry; ``granflow run`` attaches it) whose
+:meth:`~StandardMeasurement.run` drives the run:
 
 ``measure.until_steady = true`` (default)
     1. *transient*: run in chunks, each ending after a quarter of the time so far (at
@@ -39,7 +39,7 @@ spaced in time, which is what an unbiased time average needs), and returns a
 Geometries without gravity normal to the wall (box, couette, shear): ``P`` is the measured
 ``sigma_yy`` (with its error) instead of the overburden, and ``chi = P / T``.
 
-:meth:`ChuteMeasurement.write` writes ``profiles.nc`` (xarray Dataset, netCDF4 via
+:meth:`StandardMeasurement.write` writes ``profiles.nc`` (xarray Dataset, netCDF4 via
 h5netcdf), ``profiles.csv`` (the same table) and the figures ``profiles.png/svg`` and
 ``stress.png/svg``, each atomically.
 """
@@ -66,12 +66,12 @@ from . import stress as S
 from .flight import free_flight
 from .profiles import PROFILE_FIELDS, DepthProfile
 from .steady import FlowSeries, SteadyState, _put_series_row
-from .stress import KERNEL_DISK, STRESS_FIELDS, StressProfile
+from .stress import STRESS_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 
-_COMPILED_DEPS = "ab3aead053d2131e"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "021b7c495e9a7553"  # numba cache key: tests/cache_keys.py
 
-__all__ = ["ChuteMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
+__all__ = ["StandardMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
 
 #: ``measure.sample_interval = "auto"``: one sample per ``max(this, N)`` collisions. With
@@ -119,7 +119,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
     my = 0.0
     cx = 0.0
     cy = 0.0
-    disk = kernel == KERNEL_DISK
+    disk = kernel == STRESS_DISK
     strips = do_prof or (do_stress and disk)
     ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
@@ -175,7 +175,7 @@ def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff
 
 
 class StandardSampler:
-    """The one observer :class:`ChuteMeasurement` attaches: at each sample it feeds the
+    """The one observer :class:`StandardMeasurement` attaches: at each sample it feeds the
     series, the profile and the stress in one pass over the disks (one firing and one
     compiled call instead of three of each), and it hands the collision records to the
     stress. Its ``state_dict`` holds all three. The result is the same as attaching the
@@ -242,13 +242,13 @@ class StandardSampler:
             obj.load_state_dict({k[len(pre):]: v for k, v in d.items() if k.startswith(pre)})
 
 
-def attach_standard(sim, config=None) -> ChuteMeasurement:
+def attach_standard(sim, config=None) -> StandardMeasurement:
     """Attach the standard measurement to ``sim`` (settings: ``config.measure``, default
-    ``sim.config``); returns the :class:`ChuteMeasurement`."""
-    return ChuteMeasurement(sim, config)
+    ``sim.config``); returns the :class:`StandardMeasurement`."""
+    return StandardMeasurement(sim, config)
 
 
-class ChuteMeasurement:
+class StandardMeasurement:
     """Profiles, stress, steady state and errors of one run; see the module docstring."""
 
     def __init__(self, sim, config=None) -> None:
@@ -283,7 +283,7 @@ class ChuteMeasurement:
         c = mc.average_collisions if mc.average_collisions is not None else rc.collisions
         return c, rc.time
 
-    def run(self, progress: Callable[[Progress], None] | None = None) -> ChuteMeasurement:
+    def run(self, progress: Callable[[Progress], None] | None = None) -> StandardMeasurement:
         """Run the simulation as ``config.measure`` says (see the module docstring)."""
         sim = self.sim
         mc = self.config.measure
@@ -711,7 +711,7 @@ class ChuteMeasurement:
 
 def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
                    time: float) -> dict[str, Any]:
-    """Where a :class:`ChuteMeasurement` is, for people: ``phase``, ``phase_fraction`` (the
+    """Where a :class:`StandardMeasurement` is, for people: ``phase``, ``phase_fraction`` (the
     share of the phase done; None in the transient, which lasts until the flow is steady)
     and ``detail``, e.g. ``"transient: 2.2 M collisions, t = 812, not yet steady (next
     check at 2.8 M, gives up at 20.0 M)"`` or ``"averaging: 40.0% of 2,000,000

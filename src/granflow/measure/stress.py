@@ -77,19 +77,20 @@ _COMPILED_DEPS = "7547fb09a69b6685"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
-# per strip
-(K_W, K_WU, K_WV, K_WUU, K_WVV, K_WUV, K_M1, C_XX, C_XY, C_YX, C_YY, C_D, C_DW, C_NP,
- C_NW) = range(15)
+# the accumulator's rows per strip: K_* kinetic sums, Q_* collisional (impulse) sums
+(K_W, K_WU, K_WV, K_WUU, K_WVV, K_WUV, K_M1, Q_XX, Q_XY, Q_YX, Q_YY, Q_D, Q_DW, Q_NP,
+ Q_NW) = range(15)
 NQ = 15
-C_FIRST = C_XX
+Q_FIRST = Q_XX
 # scalars
 S_NP, S_DP, S_NEG, S_TC, S_GW, S_DK = range(6)  # pair count, pair dE, guard dE, TC, W_grav, dKE
 NS0 = 6
 W_N, W_PX, W_PY, W_DE, W_WORK = range(5)
 NSW = 5
 
-KERNEL_LINE = 0
-KERNEL_DISK = 1
+#: ``measure.stress_kernel`` as the compiled kernels see it: ``"line"`` / ``"disk"``
+STRESS_LINE = 0
+STRESS_DISK = 1
 
 
 @njit(cache=True, inline="always")
@@ -113,7 +114,7 @@ def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic,
         _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
         y = _wrap_y(y, y0, n, w, periodic)
         m = mass[i]
-        if kernel == KERNEL_LINE:
+        if kernel == STRESS_LINE:
             k = int(math.floor((y - y0) / w))
             kk = _index(k, n, periodic)
             if kk < 0:
@@ -176,10 +177,10 @@ def _add_share(acc, k, n, periodic, s, cxx, cxy, cyx, cyy):
     kk = _index(k, n, periodic)
     if kk < 0:
         return
-    acc[C_XX, kk] += s * cxx
-    acc[C_XY, kk] += s * cxy
-    acc[C_YX, kk] += s * cyx
-    acc[C_YY, kk] += s * cyy
+    acc[Q_XX, kk] += s * cxx
+    acc[Q_XY, kk] += s * cxy
+    acc[Q_YX, kk] += s * cyx
+    acc[Q_YY, kk] += s * cyy
 
 
 @njit(cache=True)
@@ -226,7 +227,7 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
         cyx = rx * py
         cyy = ry * py
         dy = y_to - y_from
-        if kernel == KERNEL_LINE:
+        if kernel == STRESS_LINE:
             lo = y_from if y_from < y_to else y_to
             hi = y_to if y_from < y_to else y_from
             span = hi - lo
@@ -234,10 +235,10 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
             if span < 1e-12:
                 kk = _index(k0, n, periodic)
                 if kk >= 0:
-                    acc[C_XX, kk] += cxx
-                    acc[C_XY, kk] += cxy
-                    acc[C_YX, kk] += cyx
-                    acc[C_YY, kk] += cyy
+                    acc[Q_XX, kk] += cxx
+                    acc[Q_XY, kk] += cxy
+                    acc[Q_YX, kk] += cyx
+                    acc[Q_YY, kk] += cyy
             else:
                 k1 = int(math.floor((hi - y0) / w))
                 for k in range(k0, k1 + 1):
@@ -290,12 +291,12 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
             if kc < 0:
                 kc = 0
         kc = _index(kc, n, periodic)
-        acc[C_D, kc] += de
+        acc[Q_D, kc] += de
         if wall:
-            acc[C_DW, kc] += de
-            acc[C_NW, kc] += 1.0
+            acc[Q_DW, kc] += de
+            acc[Q_NW, kc] += 1.0
         else:
-            acc[C_NP, kc] += 1.0
+            acc[Q_NP, kc] += 1.0
 
 
 #: name -> (units, long_name)
@@ -340,7 +341,7 @@ class StressProfile(_StripResults):
         self.interval = float(interval)
         self.gravity = (float(gravity[0]), float(gravity[1]))
         self.kernel = kernel
-        self._kcode = KERNEL_LINE if kernel == "line" else KERNEL_DISK
+        self._kcode = STRESS_LINE if kernel == "line" else STRESS_DISK
         self.wall_velocities = np.asarray(wall_velocities, dtype=float).reshape(-1)
         self.wall_sides = np.asarray(wall_sides, dtype=float).reshape(-1)
         self.nwall = len(self.wall_velocities)
@@ -540,7 +541,7 @@ class StressProfile(_StripResults):
         if self.grid.fixed_n is not None:
             return self.grid.fixed_n
         tot = self._acc.total
-        used = (tot[K_W] != 0) | (tot[C_YY] != 0) | (tot[C_NP] != 0)
+        used = (tot[K_W] != 0) | (tot[Q_YY] != 0) | (tot[Q_NP] != 0)
         nz = np.nonzero(used)[0]
         return int(nz[-1] + 1) if len(nz) else 1
 
@@ -576,18 +577,18 @@ class StressProfile(_StripResults):
             return -gy * unit * (above + S[..., K_M1, :] / w) / self.grid.lx
 
         fs: dict[str, Any] = {}
-        for comp, (a, b, ab), q in (("xx", (K_WU, K_WU, K_WUU), C_XX),
-                                    ("xy", (K_WU, K_WV, K_WUV), C_XY),
-                                    ("yx", (K_WU, K_WV, K_WUV), C_YX),
-                                    ("yy", (K_WV, K_WV, K_WVV), C_YY)):
+        for comp, (a, b, ab), q in (("xx", (K_WU, K_WU, K_WUU), Q_XX),
+                                    ("xy", (K_WU, K_WV, K_WUV), Q_XY),
+                                    ("yx", (K_WU, K_WV, K_WUV), Q_YX),
+                                    ("yy", (K_WV, K_WV, K_WVV), Q_YY)):
             fk, fc = kin(a, b, ab), col(q)
             fs[f"sigma_{comp}_kin"] = fk
             fs[f"sigma_{comp}_col"] = fc
             fs[f"sigma_{comp}"] = both(fk, fc)
-        fs["dissipation"] = col(C_D)
-        fs["dissipation_wall"] = col(C_DW)
-        fs["collision_rate"] = lambda S: S[..., C_NP, :] / (dt * la)
-        fs["wall_collision_rate"] = lambda S: S[..., C_NW, :] / (dt * la)
+        fs["dissipation"] = col(Q_D)
+        fs["dissipation_wall"] = col(Q_DW)
+        fs["collision_rate"] = lambda S: S[..., Q_NP, :] / (dt * la)
+        fs["wall_collision_rate"] = lambda S: S[..., Q_NW, :] / (dt * la)
         fs["overburden"] = overburden
         fs["stress_ratio"] = lambda S: -fs["sigma_xy"](S) / fs["sigma_yy"](S)
         return fs

@@ -4,7 +4,7 @@ standard errors as horizontal error bars; and a figure of the stress checks (sig
 against the overburden, -sigma_xy/sigma_yy against tan(alpha), chi against nu).
 
 Input: the :class:`xarray.Dataset` of ``profiles.nc`` (:meth:`granflow.measure.
-ChuteMeasurement.dataset`). Each function returns a :class:`matplotlib.figure.Figure`
+StandardMeasurement.dataset`). Each function returns a :class:`matplotlib.figure.Figure`
 (no pyplot state; the Agg canvas renders PNG and SVG).
 """
 

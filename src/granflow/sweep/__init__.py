@@ -17,7 +17,7 @@ the dataset.
 from .execute import SweepProgress, SweepResult, run_sweep
 from .gather import gather, open_sweep
 from .layout import run_status
-from .spec import Axis, Sweep, SweepError, SweepPoint, canonical_toml, config_hash
+from .spec import Axis, Sweep, SweepError, SweepPoint
 
 __all__ = [
     "Axis",
@@ -26,8 +26,6 @@ __all__ = [
     "SweepPoint",
     "SweepProgress",
     "SweepResult",
-    "canonical_toml",
-    "config_hash",
     "gather",
     "open_sweep",
     "run_status",

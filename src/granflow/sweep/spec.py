@@ -36,7 +36,6 @@ granflow.sweep.spec.SweepError: invalid sweep:
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import math
 import tomllib
@@ -47,14 +46,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomli_w
 from pydantic import BaseModel
 
 from ..config import Config, ConfigError, read_config_text
 from ..errors import SweepError
 
 #: Hex digits of the sha256 kept in a run's directory name.
-HASH_LENGTH = 16
 
 #: The most runs a sweep may have (the product of its axes' lengths), and so the most
 #: values an axis may have: checked before any axis or point is expanded (every point is
@@ -66,29 +63,6 @@ _TABLE_KEYS = _RANGE_KEYS | {"values", "name"}
 _TOP_KEYS = {"name", "description", "base", "axes"}
 
 
-# --------------------------------------------------------------------------- hashing
-def canonical_toml(config: Config) -> str:
-    """The config as TOML with every table's keys sorted: the text a run's hash is of."""
-    return tomli_w.dumps(_sorted(config.to_dict()))
-
-
-def config_hash(config: Config, length: int = HASH_LENGTH) -> str:
-    """sha256 of :func:`canonical_toml`, truncated to ``length`` hex digits: the name of the
-    run's directory in a sweep.
-
-    >>> config_hash(Config()) == config_hash(Config.from_toml(Config().to_toml()))
-    True
-    """
-    return hashlib.sha256(canonical_toml(config).encode()).hexdigest()[:length]
-
-
-def _sorted(d: Any) -> Any:
-    if isinstance(d, dict):
-        return {k: _sorted(d[k]) for k in sorted(d)}
-    return d
-
-
-# --------------------------------------------------------------------------- schema walk
 def _model_of(annotation: Any) -> type[BaseModel] | None:
     """The pydantic model in ``annotation`` (``WallConfig`` in ``WallConfig | None``)."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
@@ -405,7 +379,7 @@ class Sweep:
                 label = ", ".join(f"{f}={v!r}" for f, v in params.items())
                 errors.append(f"point ({label}): " + _reason(err, None))
                 continue
-            points.append(SweepPoint(index, params, cfg, config_hash(cfg), self.dims))
+            points.append(SweepPoint(index, params, cfg, cfg.run_key(), self.dims))
         if errors:
             more = f"\n  ... and {len(errors) - 10} more" if len(errors) > 10 else ""
             raise SweepError("invalid sweep:\n  " + "\n  ".join(errors[:10]) + more)
