@@ -95,3 +95,23 @@ def test_a_user_condition_filters_a_schedule():
 def test_combinations_that_cannot_mean_anything_are_refused(make, words):
     with pytest.raises((TypeError, ValueError), match=words):
         make()
+
+
+def test_a_combined_trigger_resumes_from_a_checkpoint_on_its_schedule(tmp_path):
+    """A checkpoint saves a combination by its repr and its next instants: the resumed
+    run fires at the same instants as the run that went on."""
+    from granflow.io.checkpoint import read_checkpoint, save_checkpoint
+
+    trig = And(Or(Periodic(0.3), EveryCollisions(1500)), Before(time=5.0))
+    sim = Simulation(Config())
+    a = sim.attach(Log(), trig)
+    sim.run(time=2.0)
+    path = save_checkpoint(tmp_path / "c.h5", sim)
+    sim.run(time=3.0)
+    ck = read_checkpoint(path)
+    sim_b = ck.simulation()
+    b = sim_b.attach(Log(), And(Or(Periodic(0.3), EveryCollisions(1500)), Before(time=5.0)))
+    assert ck.restore_observers(sim_b) == []
+    sim_b.run(time=3.0)
+    after = [x for x in a.at if x[0] > 2.0]
+    assert b.at == after and len(after) > 5

@@ -99,7 +99,7 @@ import numpy as np
 from ..config import Config, ConfigError
 from ..engine import core
 from ..errors import CheckpointError
-from ..simulation import Simulation
+from ..simulation import Simulation, observer_method
 from ..triggers import EveryCollisions, Periodic
 from .files import write_bytes_atomic
 from .rundir import CHECKPOINT
@@ -169,12 +169,17 @@ def _keys(names: list[str]) -> list[str]:
 
 
 def _trigger_attrs(trigger: Any) -> dict[str, Any]:
-    if isinstance(trigger, Periodic):
+    """How a trigger is saved: the two built-in schedules by their parameters, any other
+    (a combination, a user's schedule) by its ``repr`` (give a user trigger a ``repr``
+    that names its parameters, as a dataclass does, so a resume can tell it is the same)."""
+    if trigger is None:
+        return {"trigger": "none"}
+    if type(trigger) is Periodic:
         return {"trigger": "periodic", "interval": float(trigger.interval),
                 "phase": float(trigger.phase)}
-    if isinstance(trigger, EveryCollisions):
+    if type(trigger) is EveryCollisions:
         return {"trigger": "collisions", "n": int(trigger.n)}
-    return {"trigger": "none"}
+    return {"trigger": "other", "repr": repr(trigger)}
 
 
 def _same_trigger(attrs: dict[str, Any], trigger: Any) -> bool:
@@ -428,8 +433,9 @@ class Checkpoint:
             if _same_trigger(r.trigger, a.trigger):
                 a.next_time = r.next_time
                 a.next_count = r.next_count
-            if r.state is not None and hasattr(a.observer, "load_state_dict"):
-                a.observer.load_state_dict(r.state)
+            load = observer_method(a.observer, "load_state_dict")
+            if r.state is not None and load is not None:
+                load(r.state)
         return sorted(saved)
 
 
@@ -559,18 +565,18 @@ def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, 
         for tk, tv in _trigger_attrs(at.trigger).items():
             o.attrs[tk] = tv
         nt, nc = at.next_time, at.next_count
-        if firing is not None and at.observer is firing:
-            if isinstance(at.trigger, Periodic):
-                nt = at.trigger.next_time(st.time)
-            elif isinstance(at.trigger, EveryCollisions):
-                nc = at.trigger.next_count(sim.collisions)
+        if firing is not None and at.observer is firing and at.trigger is not None:
+            # saved from inside its own firing: the schedule it will have once fired
+            nt = at.trigger.next_time(st.time)
+            nc = at.trigger.next_count(sim.collisions)
         o.attrs["next_time"] = float(nt)
         o.attrs["next_count"] = int(nc)
-        has = hasattr(at.observer, "state_dict")
-        o.attrs["stateful"] = bool(has)
-        if has:
-            _write_state_dict(o.create_group("state", track_order=True),
-                              at.observer.state_dict(), _qualname(at.observer))
+        state_dict = observer_method(at.observer, "state_dict")
+        state = state_dict() if state_dict is not None else None
+        o.attrs["stateful"] = state is not None
+        if state is not None:
+            _write_state_dict(o.create_group("state", track_order=True), state,
+                              _qualname(at.observer))
     if measure is not None and hasattr(measure, "state_dict"):
         # in the dict's order (version 3): what a load_state_dict builds from it keeps
         # the original's order (the keys of a summary, say)
@@ -656,7 +662,7 @@ def _read(f, p: Path, version: int) -> Checkpoint:
     for k in sorted(f["observers"]):
         o = f["observers"][k]
         oa = {kk: (_str(v) if isinstance(v, bytes | str) else v) for kk, v in o.attrs.items()}
-        trig = {kk: oa[kk] for kk in ("trigger", "interval", "phase", "n") if kk in oa}
+        trig = {kk: oa[kk] for kk in ("trigger", "interval", "phase", "n", "repr") if kk in oa}
         trig = {kk: (v.item() if hasattr(v, "item") else v) for kk, v in trig.items()}
         observers.append(ObserverRecord(
             name=oa["name"], key=oa["key"], trigger=trig, next_time=float(oa["next_time"]),
