@@ -139,7 +139,7 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
         traj = sim.attach(cls(out / rundir.trajectory_name(oc.trajectory_format), float(interval),
                               append=resuming))
     ckpt = None
-    if saving:
+    if saving and out is not None:
         ckpt = Checkpointer(out / CHECKPOINT_NAME, oc.checkpoint_time, oc.checkpoint_interval,
                             target_collisions=target_collisions, target_time=target_time,
                             measure=meas,

@@ -393,11 +393,12 @@ class Checkpoint:
         for k, v in self.sim_attrs.items():
             if hasattr(sim, k):
                 setattr(sim, k, tuple(v) if isinstance(v, list) else v)
-        if self.rng_state is not None and getattr(sim, "rng", None) is not None:
-            sim.rng.bit_generator.state = self.rng_state
+        rng = getattr(sim, "rng", None)
+        if self.rng_state is not None and rng is not None:
+            rng.bit_generator.state = self.rng_state
         return sim
 
-    def _copy_into(self, what: str, dest: np.ndarray, src: np.ndarray) -> None:
+    def _copy_into(self, what: str, dest: np.ndarray, src: np.ndarray | None) -> None:
         if src is None:
             raise CheckpointError(f"{self.path}: {what} is missing")
         lim = np.iinfo(dest.dtype) if dest.dtype.kind == "i" else None

@@ -52,7 +52,7 @@ Results are read-only properties that raise :class:`NotComputedError` before any
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
@@ -161,6 +161,9 @@ class _StripResults:
     (``_compute``, after ``_need``) and cached read-only."""
 
     _cache: dict[str, np.ndarray]
+
+    if TYPE_CHECKING:  # the result properties are generated (below, at import)
+        def __getattr__(self, name: str) -> np.ndarray: ...
 
     def _need(self) -> None:
         raise NotImplementedError

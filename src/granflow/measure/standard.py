@@ -69,7 +69,7 @@ from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import STRESS_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 
-_COMPILED_DEPS = "021b7c495e9a7553"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "687f62a4d7f21f0f"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["StandardMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
            "phase_progress"]
@@ -349,6 +349,7 @@ class StandardMeasurement:
                     max_c = 10 * avg_c
                 max_t = mc.max_transient_time
                 if max_t is None and max_c is None:
+                    assert avg_t is not None  # a run with no collision target has a time
                     max_t = 10 * avg_t
                 self._plan.update(max_c=None if max_c is None else c0 + max_c,
                                   max_t=None if max_t is None else t0 + max_t)
@@ -402,6 +403,7 @@ class StandardMeasurement:
             # most of a short run's time)
             t0 = max(self._plan.get("avg_t0", self._plan["t0"]),
                      self._plan.get("interval_phase", -math.inf))
+            assert self.interval is not None  # set by the probe, or given
             t_min = t0 + 4 * self.interval
             if sim.state.time < t_min:
                 # but not at any cost: in a jammed flow time barely moves and t_min would
@@ -459,6 +461,7 @@ class StandardMeasurement:
         sim = self.sim
         avg_c, avg_t = self._targets()
         t, c = sim.state.time, sim.collisions
+        assert self.interval is not None
         dt_min = 20 * self.interval
         step_t = max(dt_min, 0.25 * (t - self._plan["t0"]))
         step_c = max(50_000, (avg_c or 0) // 10, (c - self._plan["c0"]) // 4)

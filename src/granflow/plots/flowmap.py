@@ -135,7 +135,7 @@ def run_verdicts(ds, velocity=None, arrested_below: float = 0.01):
     for idx in np.ndindex(status.shape):
         if status[idx] != "done":
             failed = status[idx] == "failed" and errors is not None
-            err = str(errors[idx]) if failed else ""
+            err = str(errors[idx]) if failed and errors is not None else ""
             out[idx] = ("arrested" if failed and JAM_ERROR in err else
                         "accelerating" if failed and any(w in err for w in RUNAWAY_ERRORS)
                         else NO_DATA)
