@@ -5,7 +5,7 @@ the case that once ran stale code: the event loop inlining a changed ``engine/qu
 
 from __future__ import annotations
 
-import cache_keys as K
+from tests import cache_keys as K
 
 ENGINE = K.PACKAGE / "engine"
 

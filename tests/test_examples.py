@@ -9,7 +9,6 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from conftest import scaled
 from typer.testing import CliRunner
 
 from granflow import Config
@@ -18,6 +17,7 @@ from granflow.io.rundir import run_state
 from granflow.measure.steady import verdict_note
 from granflow.runner import execute
 from granflow.sweep import Sweep
+from tests.conftest import scaled
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TOMLS = sorted(EXAMPLES.rglob("*.toml"))

@@ -4,9 +4,9 @@ run lengths scaled by GRANFLOW_SLOW_SCALE."""
 from __future__ import annotations
 
 import pytest
-from conftest import SLOW_SCALE
 
 from granflow.validate import CHECKS, _core
+from tests.conftest import SLOW_SCALE
 
 SIZE_DEPENDENT = [c for c in CHECKS if c.group in ("elastic box", "cooling", "chute")]
 

@@ -15,11 +15,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_config
 
 from granflow import Config, Periodic, Simulation
 from granflow.measure import attach_standard
 from granflow.theory import kolafa_rottner_Z, maxwell_component_pdf
+from tests.conftest import box_config
 
 ALPHA = 25.0
 TAN = math.tan(math.radians(ALPHA))

@@ -8,7 +8,6 @@ import os
 
 import numpy as np
 import pytest
-from conftest import Bomb, assert_same_checkpoint
 
 from granflow import Config, Simulation
 from granflow import runner as R
@@ -16,6 +15,7 @@ from granflow import simulation as S
 from granflow.io.checkpoint import CHECKPOINT_NAME, CheckpointError, read_checkpoint
 from granflow.io.trajectory import count_frames
 from granflow.triggers import EveryCollisions
+from tests.conftest import Bomb, assert_same_checkpoint
 
 
 def _cfg(**output) -> Config:

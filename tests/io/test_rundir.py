@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Bomb
 from typer.testing import CliRunner
 
 import granflow
@@ -29,6 +28,7 @@ from granflow.io import rundir as RD
 from granflow.io.checkpoint import CheckpointError, read_checkpoint
 from granflow.plots.snapshot import load_frame
 from granflow.sweep.execute import run_status
+from tests.conftest import Bomb
 
 CLI = CliRunner()
 

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Bomb
 
 from granflow import Config, Simulation
 from granflow import runner as R
@@ -24,6 +23,7 @@ from granflow.measure.rheology import (
     simple_shear_config,
 )
 from granflow.measure.statistics import Blocks, CollisionStatistics, NotComputedError
+from tests.conftest import Bomb
 
 TRANSIENT, MIDDLE, END = 2_000, 6_000, 12_000
 

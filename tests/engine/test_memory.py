@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import box_config, chute_config
 from numba import njit
 
 from granflow import Simulation
 from granflow.engine import core, memory
 from granflow.io.checkpoint import load_checkpoint, save_checkpoint
+from tests.conftest import box_config, chute_config
 
 
 def _pool_everything(monkeypatch) -> None:

@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_config, chute_config
 
 from granflow import Config, EveryCollisions, Periodic, Simulation, SimulationError, State
 from granflow.engine import loop as L
 from granflow.initial import gravity_vector
+from tests.conftest import box_config, chute_config
 
 
 # --------------------------------------------------------------------------- helpers

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_config
 
 from granflow import Config, Simulation
 from granflow.engine import loop as L
@@ -24,6 +23,7 @@ from granflow.measure.statistics import (
     jackknife,
     maxwellian_component_pdf,
 )
+from tests.conftest import box_config
 
 
 def shear_config(nu=0.5) -> Config:

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_same_checkpoint
 
 from granflow import Config, Simulation
 from granflow.io.checkpoint import CheckpointError, checkpoint_info, read_checkpoint
+from tests.conftest import assert_same_checkpoint
 
 T_END = 30.0
 CONFIG = f"""

@@ -38,11 +38,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import scaled
-from test_io_kill_resume import _compare_dirs
 
 from granflow.io.checkpoint import checkpoint_info, read_checkpoint
 from granflow.io.rundir import read_status
+from tests.conftest import scaled
+from tests.io.test_kill_resume import _compare_dirs
 
 #: small and fast, with every phase: a probe (1,000 collisions), transient chunks (the
 #: first of 50,000 collisions, the last cut at max_transient_collisions), an averaging

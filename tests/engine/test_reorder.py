@@ -7,7 +7,6 @@ from __future__ import annotations
 import gsd.hoomd
 import numpy as np
 import pytest
-from conftest import box_config, chute_config
 
 from granflow import Config, ConfigError, EveryCollisions, Periodic, Simulation
 from granflow.engine import core
@@ -15,6 +14,7 @@ from granflow.engine import loop as L
 from granflow.io.checkpoint import load_checkpoint, save_checkpoint
 from granflow.io.trajectory import GSDTrajectory
 from granflow.measure.rheology import EnergyBalance
+from tests.conftest import box_config, chute_config
 
 SORT_OFTEN = {"sort_interval": 2.0, "sort_min_particles": 0}
 
