@@ -27,15 +27,24 @@ def cases(quick: bool):
     f = 0.2 if quick else 1.0
     yield "a: chute 10x4, 30 deg, transient", Config(), int(2e5 * f), int(2e6 * f)
     yield "a: chute 10x4, 30 deg, steady flow", Config(), int(4e6 * f), int(2e6 * f)
-    yield ("b: chute L=400R, 1600 disks, 28 deg",
-           Config(system={"length": 400.0, "angle": 28.0},
-                  initial={"rows": 10, "columns": 160}), int(2e5 * f), int(2e6 * f))
+    yield (
+        "b: chute L=400R, 1600 disks, 28 deg",
+        Config(system={"length": 400.0, "angle": 28.0}, initial={"rows": 10, "columns": 160}),
+        int(2e5 * f),
+        int(2e6 * f),
+    )
     for n_side in (100, 317):
-        yield (f"c: elastic box N={n_side**2}, nu=0.5",
-               Config(system={"kind": "box", "solid_fraction": 0.5},
-                      initial={"rows": n_side, "columns": n_side},
-                      collisions={"restitution": 1.0, "tangential_restitution": -1.0},
-                      engine={"v_min": 0.0}), int(n_side**2 * 5 * f), int(2e6 * f))
+        yield (
+            f"c: elastic box N={n_side**2}, nu=0.5",
+            Config(
+                system={"kind": "box", "solid_fraction": 0.5},
+                initial={"rows": n_side, "columns": n_side},
+                collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+                engine={"v_min": 0.0},
+            ),
+            int(n_side**2 * 5 * f),
+            int(2e6 * f),
+        )
 
 
 def measure(cfg: Config, warm: int, timed: int):
@@ -94,17 +103,33 @@ def scaling() -> None:
     random places and each one reads some twenty arrays of its particles."""
     print(f"{'box N':>8} {'data (MiB)':>11} {'events/s':>11} {'us/event':>9}")
     for side in (32, 64, 100, 141, 200, 317):
-        cfg = Config(system={"kind": "box", "solid_fraction": 0.5},
-                     initial={"rows": side, "columns": side},
-                     collisions={"restitution": 1.0, "tangential_restitution": -1.0},
-                     engine={"v_min": 0.0})
+        cfg = Config(
+            system={"kind": "box", "solid_fraction": 0.5},
+            initial={"rows": side, "columns": side},
+            collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+            engine={"v_min": 0.0},
+        )
         sim = Simulation(cfg)
         sim.run(collisions=5 * side * side)
-        nbytes = sum(a.nbytes for a in (sim.state.pos, sim.state.vel, sim.state.spin,
-                                        sim.state.radius, sim.state.mass, sim.state.inertia,
-                                        sim.state.species, sim.state.tref, sim.state.wrap))
-        nbytes += sum(a.nbytes for a in sim.engine.as_dict().values()
-                      if a.ndim and a.shape[0] in (sim.state.n, sim.state.n + 1))
+        nbytes = sum(
+            a.nbytes
+            for a in (
+                sim.state.pos,
+                sim.state.vel,
+                sim.state.spin,
+                sim.state.radius,
+                sim.state.mass,
+                sim.state.inertia,
+                sim.state.species,
+                sim.state.tref,
+                sim.state.wrap,
+            )
+        )
+        nbytes += sum(
+            a.nbytes
+            for a in sim.engine.as_dict().values()
+            if a.ndim and a.shape[0] in (sim.state.n, sim.state.n + 1)
+        )
         best = 0.0
         for _ in range(4):
             e0 = sim.counters["events"]
@@ -120,31 +145,39 @@ def long_run(per_disk: int = 1000, side: int = 317) -> None:
     alternating chunks of 10 collisions per disk, so that both see the same machine.
     Without re-ordering the flow mixes the initial lattice order and each event's reads
     scatter over memory."""
-    base = dict(system={"kind": "box", "solid_fraction": 0.5},
-                initial={"rows": side, "columns": side},
-                collisions={"restitution": 1.0, "tangential_restitution": -1.0})
-    sims = {"re-ordered": Simulation(Config(**base, engine={"v_min": 0.0})),
-            "never re-ordered": Simulation(Config(**base, engine={"v_min": 0.0,
-                                                                  "sort_interval": 0}))}
+    base = dict(
+        system={"kind": "box", "solid_fraction": 0.5},
+        initial={"rows": side, "columns": side},
+        collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+    )
+    sims = {
+        "re-ordered": Simulation(Config(**base, engine={"v_min": 0.0})),
+        "never re-ordered": Simulation(Config(**base, engine={"v_min": 0.0, "sort_interval": 0})),
+    }
     n = side * side
     rates: dict[str, list[float]] = {k: [] for k in sims}
     print(f"long run, elastic box N={n}, nu=0.5: collisions/s over the last 100 per disk")
     print(f"{'collisions per disk':>20} " + " ".join(f"{k:>17}" for k in sims))
     for step in range(1, per_disk // 10 + 1):
-        for k, sim in (sims.items() if step % 2 else reversed(sims.items())):
+        for k, sim in sims.items() if step % 2 else reversed(sims.items()):
             c0 = sim.collisions
             t0 = time.perf_counter()
             sim.run(collisions=10 * n)
             rates[k].append((sim.collisions - c0) / (time.perf_counter() - t0))
         if step % 10 == 0:
-            print(f"{10 * step:>20} " + " ".join(
-                f"{sum(r[-10:]) / 10:>17.4g}" for r in rates.values()), flush=True)
+            print(
+                f"{10 * step:>20} "
+                + " ".join(f"{sum(r[-10:]) / 10:>17.4g}" for r in rates.values()),
+                flush=True,
+            )
 
 
 def one_pass(quick: bool) -> list[tuple[str, float, float]]:
     """Time every case once; print a row each; return (case, collisions/s, us/coll)."""
-    print(f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
-          f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}")
+    print(
+        f"{'case':<40} {'N':>7} {'events/s':>11} {'pair coll/s':>12} {'wall coll/s':>12}"
+        f" {'coll/s':>11} {'us/coll':>8} {'events/coll':>11}"
+    )
     base: list[float] = []  # us per collision of (a) transient and (a) steady
     rows = []
     for name, cfg, warm, timed in cases(quick):
@@ -153,10 +186,13 @@ def one_pass(quick: bool) -> list[tuple[str, float, float]]:
         us = 1e6 * dt / coll
         if len(base) < 2:
             base.append(us)
-        print(f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
-              f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
-              f" {d['events'] / coll:>11.2f}   (cost x{us / base[0]:.2f} of a transient,"
-              f" x{us / base[-1]:.2f} of a steady)", flush=True)
+        print(
+            f"{name:<40} {n:>7} {d['events'] / dt:>11.4g} {d['pair_collisions'] / dt:>12.4g}"
+            f" {d['wall_collisions'] / dt:>12.4g} {coll / dt:>11.4g} {us:>8.3f}"
+            f" {d['events'] / coll:>11.2f}   (cost x{us / base[0]:.2f} of a transient,"
+            f" x{us / base[-1]:.2f} of a steady)",
+            flush=True,
+        )
         rows.append((name, coll / dt, us))
     return rows
 
@@ -170,24 +206,38 @@ def summarize(passes: list[list[tuple[str, float, float]]]) -> None:
         r = np.array([p[k][1] for p in passes])
         print(f"{name:<40} {np.median(r):>11.4g} ({r.min():.4g} - {r.max():.4g})")
     ratio = np.array([p[-1][2] / p[1][2] for p in passes])
-    print(f"cost per collision, (c) largest box / (a) steady: median {np.median(ratio):.2f} "
-          f"({ratio.min():.2f} - {ratio.max():.2f})")
+    print(
+        f"cost per collision, (c) largest box / (a) steady: median {np.median(ratio):.2f} "
+        f"({ratio.min():.2f} - {ratio.max():.2f})"
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="5x shorter runs")
     ap.add_argument("--no-start", action="store_true", help="skip the cold/warm start timing")
-    ap.add_argument("--scaling", action="store_true",
-                    help="also: cost per event against N for the elastic box (memory)")
-    ap.add_argument("--long", action="store_true",
-                    help="also: the 10^5 box over 1000 collisions per disk, with and without "
-                    "re-ordering the particles in memory (about 4 minutes)")
-    ap.add_argument("--repeat", type=int, default=1,
-                    help="time every case this many times, then print medians and ranges")
+    ap.add_argument(
+        "--scaling",
+        action="store_true",
+        help="also: cost per event against N for the elastic box (memory)",
+    )
+    ap.add_argument(
+        "--long",
+        action="store_true",
+        help="also: the 10^5 box over 1000 collisions per disk, with and without "
+        "re-ordering the particles in memory (about 4 minutes)",
+    )
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="time every case this many times, then print medians and ranges",
+    )
     args = ap.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"python {platform.python_version()}; one core per run")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}; one core per run"
+    )
     lat = ", ".join(f"{m:g} MiB {memory_latency(m):.0f} ns" for m in (2, 8, 32))
     print(f"memory latency (dependent loads): {lat}")
     passes: list[list[tuple[str, float, float]]] = []
@@ -205,8 +255,10 @@ def main() -> None:
         long_run()
     if not args.no_start:
         cold, warm = start_times()
-        print(f"start-up (1000 collisions, fresh process): cold cache {cold:.1f} s, "
-              f"warm cache {warm:.2f} s")
+        print(
+            f"start-up (1000 collisions, fresh process): cold cache {cold:.1f} s, "
+            f"warm cache {warm:.2f} s"
+        )
 
 
 if __name__ == "__main__":

@@ -25,14 +25,19 @@ CASES = {
     # the paper's base case: 10x4 disks, 30 deg, Type A (developing flow)
     "chute10x4": ("{}", 2_000_000),
     # a 40x40 rough inelastic box (a dense gas)
-    "box40x40": ('{"system": {"kind": "box", "length": 84.0, "height": 84.0}, '
-                 '"initial": {"rows": 40, "columns": 40, "velocity": 1.0}, '
-                 '"collisions": {"restitution": 0.9, "tangential_restitution": -0.5}}',
-                 2_000_000),
+    "box40x40": (
+        '{"system": {"kind": "box", "length": 84.0, "height": 84.0}, '
+        '"initial": {"rows": 40, "columns": 40, "velocity": 1.0}, '
+        '"collisions": {"restitution": 0.9, "tangential_restitution": -0.5}}',
+        2_000_000,
+    ),
     # 10^5 elastic disks at solid fraction ~0.5
-    "box1e5": ('{"system": {"kind": "box", "length": 700.0, "height": 700.0}, '
-               '"initial": {"rows": 250, "columns": 400, "velocity": 1.0}, '
-               '"collisions": {"restitution": 1.0}, "engine": {"v_min": 0.0}}', 2_000_000),
+    "box1e5": (
+        '{"system": {"kind": "box", "length": 700.0, "height": 700.0}, '
+        '"initial": {"rows": 250, "columns": 400, "velocity": 1.0}, '
+        '"collisions": {"restitution": 1.0}, "engine": {"v_min": 0.0}}',
+        2_000_000,
+    ),
 }
 
 CHILD = """
@@ -76,12 +81,17 @@ def main() -> None:
             for t in r:
                 rates[t].append(r[t])
             ratios.append(r["new"] / r["old"])
-            print(f"pair {k + 1:3d}: old {r['old'] / 1e6:.3f} M/s  new {r['new'] / 1e6:.3f} M/s"
-                  f"  new/old {ratios[-1]:.3f}", flush=True)
+            print(
+                f"pair {k + 1:3d}: old {r['old'] / 1e6:.3f} M/s  new {r['new'] / 1e6:.3f} M/s"
+                f"  new/old {ratios[-1]:.3f}",
+                flush=True,
+            )
     q = statistics.quantiles(ratios, n=4) if len(ratios) >= 2 else [ratios[0]] * 3
-    print(f"{a.case}: new/old median {statistics.median(ratios):.3f} (IQR {q[0]:.3f}-{q[2]:.3f},"
-          f" {len(ratios)} pairs); old {statistics.median(rates['old']) / 1e6:.3f} M/s, new "
-          f"{statistics.median(rates['new']) / 1e6:.3f} M/s (medians)")
+    print(
+        f"{a.case}: new/old median {statistics.median(ratios):.3f} (IQR {q[0]:.3f}-{q[2]:.3f},"
+        f" {len(ratios)} pairs); old {statistics.median(rates['old']) / 1e6:.3f} M/s, new "
+        f"{statistics.median(rates['new']) / 1e6:.3f} M/s (medians)"
+    )
 
 
 if __name__ == "__main__":

@@ -161,8 +161,11 @@ def _type_name(annotation: Any) -> str:
     names: list[str] = []
     for m in members:
         base, _ = _unannotated(m)
-        name = "string" if typing.get_origin(base) is Literal else \
-            _TYPE_NAMES.get(base, getattr(base, "__name__", str(base)))
+        name = (
+            "string"
+            if typing.get_origin(base) is Literal
+            else _TYPE_NAMES.get(base, getattr(base, "__name__", str(base)))
+        )
         if name not in names:
             names.append(name)
     return " or ".join(names + (["none"] if opt else []))
@@ -278,22 +281,28 @@ def config_reference() -> str:
         if path == "":
             doc = ("Keys outside any table. " + doc) if doc else "Keys outside any table."
         elif path == "walls.top":
-            doc = ("The top wall of a Couette cell, with the same fields as `[walls.bottom]`; "
-                   "omitted, it is a copy of the bottom wall.")
+            doc = (
+                "The top wall of a Couette cell, with the same fields as `[walls.bottom]`; "
+                "omitted, it is a copy of the bottom wall."
+            )
         if doc:
             lines += [doc, ""]
         if path in ("walls",):
             lines += ["This table holds only the two wall tables below.", ""]
         if not leaves:
             continue
-        lines += ["| field | type | default | allowed | unit | description |",
-                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [
+            "| field | type | default | allowed | unit | description |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
         for name, info in leaves.items():
             full = f"{path}.{name}" if path else name
             unit = UNITS.get(f"{model.__name__}.{name}", "?")
-            lines.append(f"| `{full}` | {_type_name(info.annotation)} | {_default(info)} | "
-                         f"{_cell(_allowed(info))} | {unit} | "
-                         f"{_cell(info.description or '')} |")
+            lines.append(
+                f"| `{full}` | {_type_name(info.annotation)} | {_default(info)} | "
+                f"{_cell(_allowed(info))} | {unit} | "
+                f"{_cell(info.description or '')} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -360,8 +369,9 @@ def _commands():
 
     def walk(path: list[str], cmd) -> None:
         out.append((path, cmd))
-        for name, sub in sorted(getattr(cmd, "commands", {}).items(),
-                                key=lambda kv: list(cmd.commands).index(kv[0])):
+        for name, sub in sorted(
+            getattr(cmd, "commands", {}).items(), key=lambda kv: list(cmd.commands).index(kv[0])
+        ):
             if not getattr(sub, "hidden", False):
                 walk(path + [name], sub)
 
@@ -375,8 +385,12 @@ def cli_help(args: list[str]) -> str:
 
     from granflow.cli import app
 
-    res = CliRunner().invoke(app, [*args, "--help"], prog_name="granflow",
-                             env={"TERMINAL_WIDTH": "100", "COLUMNS": "100", "NO_COLOR": "1"})
+    res = CliRunner().invoke(
+        app,
+        [*args, "--help"],
+        prog_name="granflow",
+        env={"TERMINAL_WIDTH": "100", "COLUMNS": "100", "NO_COLOR": "1"},
+    )
     if res.exit_code != 0:
         raise RuntimeError(f"granflow {' '.join(args)} --help failed: {res.output}")
     return "\n".join(line.rstrip() for line in res.output.strip("\n").splitlines()).strip("\n")

@@ -21,8 +21,10 @@ if "gen_reference" not in sys.modules:
     _spec.loader.exec_module(_mod)
 clean_rst = sys.modules["gen_reference"].clean_rst
 
-_SECTION = re.compile(r"^(Examples|Parameters|Returns|Raises|Attributes|Notes|Yields|Warns|"
-                      r"Other Parameters|See Also|References)\s*$")
+_SECTION = re.compile(
+    r"^(Examples|Parameters|Returns|Raises|Attributes|Notes|Yields|Warns|"
+    r"Other Parameters|See Also|References)\s*$"
+)
 
 
 def fence_doctests(text: str) -> str:
@@ -37,8 +39,11 @@ def fence_doctests(text: str) -> str:
     i = 0
     while i < len(lines):
         line = lines[i]
-        if _SECTION.match(line.strip()) and i + 1 < len(lines) and \
-                set(lines[i + 1].strip()) == {"-"}:
+        if (
+            _SECTION.match(line.strip())
+            and i + 1 < len(lines)
+            and set(lines[i + 1].strip()) == {"-"}
+        ):
             section = line.strip()
         if line.lstrip().startswith(">>>") and section and section != "Examples":
             if out and out[-1].strip():
@@ -49,8 +54,7 @@ def fence_doctests(text: str) -> str:
             indent = line[: len(line) - len(line.lstrip())]
             block = []
             while i < len(lines) and lines[i].strip():
-                block.append(lines[i][len(indent):] if lines[i].startswith(indent) else
-                             lines[i])
+                block.append(lines[i][len(indent) :] if lines[i].startswith(indent) else lines[i])
                 i += 1
             if out and out[-1].strip():
                 out.append("")

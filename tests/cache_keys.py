@@ -94,8 +94,11 @@ def fingerprint(path: Path) -> str:
 
 def expected() -> dict[Path, str]:
     """Every compiled module with compiled dependencies, and the key it must carry."""
-    return {f: fingerprint(f) for f in sorted(PACKAGE.rglob("*.py"))
-            if _compiled(f) and compiled_deps(f)}
+    return {
+        f: fingerprint(f)
+        for f in sorted(PACKAGE.rglob("*.py"))
+        if _compiled(f) and compiled_deps(f)
+    }
 
 
 def write() -> list[Path]:
@@ -103,14 +106,14 @@ def write() -> list[Path]:
     changed = []
     for f, key in expected().items():
         text = f.read_text()
-        line = (f'_COMPILED_DEPS = "{key}"  # numba cache key: '
-                "tests/cache_keys.py")
+        line = f'_COMPILED_DEPS = "{key}"  # numba cache key: tests/cache_keys.py'
         if KEY_LINE.search(text):
             new = KEY_LINE.sub(line, text, count=1)
         else:
             tree = ast.parse(text)
-            last = max(n.end_lineno for n in tree.body
-                       if isinstance(n, ast.Import | ast.ImportFrom))
+            last = max(
+                n.end_lineno for n in tree.body if isinstance(n, ast.Import | ast.ImportFrom)
+            )
             lines = text.splitlines(keepends=True)
             new = "".join(lines[:last]) + "\n" + line + "\n" + "".join(lines[last:])
         if new != text:

@@ -45,8 +45,9 @@ def chute_config(**sections) -> Config:
     return Config().updated(**sections) if sections else Config()
 
 
-def box_config(n_side: int = 10, nu: float = 0.3, e: float = 1.0, b: float = -1.0,
-               seed: int = 1, **sections) -> Config:
+def box_config(
+    n_side: int = 10, nu: float = 0.3, e: float = 1.0, b: float = -1.0, seed: int = 1, **sections
+) -> Config:
     """A fully periodic square box of ``n_side**2`` disks at area fraction ``nu``,
     no gravity, closure (e, b); lattice start with random velocities: the checks' box
     (:func:`granflow.validate._runs.box_config`) with small defaults."""
@@ -78,5 +79,6 @@ def assert_same_checkpoint(ca, cb) -> None:
         np.testing.assert_array_equal(ca.state[k], cb.state[k], err_msg=k)
     for k in cb.engine:
         np.testing.assert_array_equal(ca.engine[k], cb.engine[k], err_msg=k)
-    assert [(r.key, r.next_time, r.next_count) for r in ca.observers] == \
-        [(r.key, r.next_time, r.next_count) for r in cb.observers]
+    assert [(r.key, r.next_time, r.next_count) for r in ca.observers] == [
+        (r.key, r.next_time, r.next_count) for r in cb.observers
+    ]

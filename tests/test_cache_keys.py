@@ -15,10 +15,10 @@ def test_every_key_is_current():
     for f, key in K.expected().items():
         m = K.KEY_LINE.search(f.read_text())
         if m is None or m.group(1) != key:
-            stale.append(f"{f.relative_to(K.PACKAGE)}: {m.group(1) if m else 'no key'} "
-                         f"!= {key}")
-    assert not stale, ("numba cache keys out of date (run `python tests/cache_keys.py`): "
-                       + "; ".join(stale))
+            stale.append(f"{f.relative_to(K.PACKAGE)}: {m.group(1) if m else 'no key'} != {key}")
+    assert not stale, (
+        "numba cache keys out of date (run `python tests/cache_keys.py`): " + "; ".join(stale)
+    )
 
 
 def test_the_loop_is_keyed_on_what_it_inlines():
@@ -38,6 +38,7 @@ def test_a_change_in_an_inlined_file_changes_the_key(tmp_path, monkeypatch):
     monkeypatch.setattr(K, "PACKAGE", pkg)
     after = K.fingerprint(pkg / "engine" / "loop.py")
     assert after != before
-    assert K.write() and K.KEY_LINE.search((pkg / "engine" / "loop.py").read_text()).group(1) \
-        == after
+    assert (
+        K.write() and K.KEY_LINE.search((pkg / "engine" / "loop.py").read_text()).group(1) == after
+    )
     assert not K.write()  # a fixed point: writing the keys does not change the keys

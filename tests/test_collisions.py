@@ -96,20 +96,51 @@ class Pair:
 
     def impulse(self, e, b, mu=INF):
         gv = self.vi - self.vj
-        return pair_impulse(self.n[0], self.n[1], gv[0], gv[1], self.wi, self.wj, self.ri,
-                            self.rj, self.mi, self.mj, self.ii, self.ij, e, b, mu)
+        return pair_impulse(
+            self.n[0],
+            self.n[1],
+            gv[0],
+            gv[1],
+            self.wi,
+            self.wj,
+            self.ri,
+            self.rj,
+            self.mi,
+            self.mj,
+            self.ii,
+            self.ij,
+            e,
+            b,
+            mu,
+        )
 
     def after(self, pn, pt):
-        return apply_impulse(pn, pt, self.n, self.vi, self.vj, self.wi, self.wj, self.ri,
-                             self.rj, self.mi, self.mj, self.ii, self.ij)
+        return apply_impulse(
+            pn,
+            pt,
+            self.n,
+            self.vi,
+            self.vj,
+            self.wi,
+            self.wj,
+            self.ri,
+            self.rj,
+            self.mi,
+            self.mj,
+            self.ii,
+            self.ij,
+        )
 
     def energy(self, vi, vj, wi, wj) -> float:
         return kinetic(self.mi, vi, self.ii, wi) + kinetic(self.mj, vj, self.ij, wj)
 
     def scale_energy(self) -> float:
         gn, gt = self.g()
-        return (self.energy(self.vi, self.vj, self.wi, self.wj)
-                + gn * gn / self.inv_mstar + gt * gt / self.inv_mt)
+        return (
+            self.energy(self.vi, self.vj, self.wi, self.wj)
+            + gn * gn / self.inv_mstar
+            + gt * gt / self.inv_mt
+        )
 
 
 speed = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
@@ -137,8 +168,20 @@ def pairs(draw, equal: bool = False) -> Pair:
     if float((vi - vj) @ n) < 0.0:  # make it approach: reverse both velocities
         vi, vj = -vi, -vj
     assume(float((vi - vj) @ n) > 1e-3)
-    return Pair(n, ri, rj, mi, mj, ki * mi * ri * ri, kj * mj * rj * rj, vi, vj,
-                draw(spin), draw(spin), np.array([draw(coord), draw(coord)]))
+    return Pair(
+        n,
+        ri,
+        rj,
+        mi,
+        mj,
+        ki * mi * ri * ri,
+        kj * mj * rj * rj,
+        vi,
+        vj,
+        draw(spin),
+        draw(spin),
+        np.array([draw(coord), draw(coord)]),
+    )
 
 
 closure_e = st.floats(0.0, 1.0)
@@ -176,8 +219,9 @@ def test_angular_momentum_about_contact_point_conserved_for_each_disk(p, e, b, m
     ):
         scale = inertia * abs(w0) + m * (p.ri + p.rj) * np.abs(v0).sum() + abs(pn) + abs(pt)
         scale *= p.ri + p.rj
-        assert ang(m, inertia, r, v1, w1) == pytest.approx(ang(m, inertia, r, v0, w0),
-                                                           rel=0, abs=1e-13 * scale)
+        assert ang(m, inertia, r, v1, w1) == pytest.approx(
+            ang(m, inertia, r, v0, w0), rel=0, abs=1e-13 * scale
+        )
 
 
 @SETTINGS
@@ -187,13 +231,15 @@ def test_total_angular_momentum_about_origin_conserved(p, e, b, mu):
     vi, vj, wi, wj = p.after(pn, pt)
 
     def total(vi, vj, wi, wj):
-        return (p.ii * wi + p.mi * cross(p.pos_i, vi) + p.ij * wj + p.mj * cross(p.pos_j, vj))
+        return p.ii * wi + p.mi * cross(p.pos_i, vi) + p.ij * wj + p.mj * cross(p.pos_j, vj)
 
     ref = total(p.vi, p.vj, p.wi, p.wj)
     r_max = float(np.abs(p.pos_i).sum() + np.abs(p.pos_j).sum())
-    scale = (p.ii * abs(p.wi) + p.ij * abs(p.wj)
-             + r_max * (p.mi * np.abs(p.vi).sum() + p.mj * np.abs(p.vj).sum()
-                        + 2 * (abs(pn) + abs(pt))))
+    scale = (
+        p.ii * abs(p.wi)
+        + p.ij * abs(p.wj)
+        + r_max * (p.mi * np.abs(p.vi).sum() + p.mj * np.abs(p.vj).sum() + 2 * (abs(pn) + abs(pt)))
+    )
     assert total(vi, vj, wi, wj) == pytest.approx(ref, rel=0, abs=1e-13 * scale)
 
 
@@ -217,7 +263,8 @@ def test_energy_lost_matches_closed_form_without_cap(p, e, b):
     tol = 1e-12 * p.scale_energy()
     assert lost == pytest.approx(closed, rel=0, abs=tol)
     assert energy_loss(pn, pt, gn, gt, p.inv_mstar, p.inv_mt) == pytest.approx(
-        closed, rel=0, abs=tol)
+        closed, rel=0, abs=tol
+    )
     assert lost >= -tol
 
 
@@ -228,8 +275,7 @@ def test_energy_lost_with_coulomb_cap_matches_energy_loss(p, e, b, mu):
     pn, pt = p.impulse(e, b, mu)
     lost = p.energy(p.vi, p.vj, p.wi, p.wj) - p.energy(*p.after(pn, pt))
     tol = 1e-12 * p.scale_energy()
-    assert energy_loss(pn, pt, gn, gt, p.inv_mstar, p.inv_mt) == pytest.approx(
-        lost, rel=0, abs=tol)
+    assert energy_loss(pn, pt, gn, gt, p.inv_mstar, p.inv_mt) == pytest.approx(lost, rel=0, abs=tol)
     assert lost >= -tol  # friction never creates energy
 
 
@@ -241,8 +287,7 @@ def test_restitution_laws_without_cap(p, e, b):
     pn, pt = p.impulse(e, b)
     vi, vj, wi, wj = p.after(pn, pt)
     gn2, gt2 = contact_velocity(p.n, vi, vj, wi, wj, p.ri, p.rj)
-    tol = 1e-12 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi)
-                   + p.rj * abs(p.wj))
+    tol = 1e-12 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj))
     assert gn2 == pytest.approx(-e * gn, rel=0, abs=tol)
     assert gt2 == pytest.approx(-b * gt, rel=0, abs=tol)
 
@@ -253,8 +298,7 @@ def test_type_a_leaves_no_slip(p, e):
     pn, pt = p.impulse(e, 0.0)
     vi, vj, wi, wj = p.after(pn, pt)
     _, gt2 = contact_velocity(p.n, vi, vj, wi, wj, p.ri, p.rj)
-    tol = 1e-12 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi)
-                   + p.rj * abs(p.wj))
+    tol = 1e-12 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj))
     assert gt2 == pytest.approx(0.0, abs=tol)
 
 
@@ -269,9 +313,8 @@ def test_equal_disks_tangential_mass(p, e, b):
     # round-off: gn is a difference of velocities of size `scale`, so its error is a few
     # ulps of `scale`, not of gn (a near-grazing pair has gn << scale; hypothesis found
     # gn = 0.0024 with scale 11, relative error 2e-13)
-    scale = (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj))
-    assert pn == pytest.approx((1 + e) * mstar * gn, rel=1e-13,
-                               abs=1e-14 * (1 + e) * mstar * scale)
+    scale = np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj)
+    assert pn == pytest.approx((1 + e) * mstar * gn, rel=1e-13, abs=1e-14 * (1 + e) * mstar * scale)
     assert pt == pytest.approx((1 + b) * mstar * k / (1 + k) * gt, rel=1e-12, abs=1e-14)
 
 
@@ -293,12 +336,14 @@ def test_coulomb_cap(p, e, b, mu):
 def test_coulomb_cap_sliding_example():
     # an equal pair with a large slip: |P_t| = mu P_n, in the direction of the slip
     n = (1.0, 0.0)
-    pn, pt = pair_impulse(n[0], n[1], 1.0, 0.0, 3.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5,
-                          0.5, 0.0, 0.2)
+    pn, pt = pair_impulse(
+        n[0], n[1], 1.0, 0.0, 3.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.0, 0.2
+    )
     assert pn == pytest.approx(0.75)
     assert pt == pytest.approx(0.2 * 0.75)
-    pn, pt = pair_impulse(n[0], n[1], 1.0, 0.0, -3.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5,
-                          0.5, 0.0, 0.2)
+    pn, pt = pair_impulse(
+        n[0], n[1], 1.0, 0.0, -3.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.0, 0.2
+    )
     assert pt == pytest.approx(-0.2 * 0.75)
 
 
@@ -306,17 +351,37 @@ def test_coulomb_cap_sliding_example():
 @given(pairs(), st.floats(0.0, 5.0), closure_b)
 def test_pair_impulse_sep_sets_separation_speed(p, sep, b):
     gv = p.vi - p.vj
-    pn, pt = pair_impulse_sep(p.n[0], p.n[1], gv[0], gv[1], p.wi, p.wj, p.ri, p.rj, p.mi,
-                              p.mj, p.ii, p.ij, sep, b, INF)
+    pn, pt = pair_impulse_sep(
+        p.n[0], p.n[1], gv[0], gv[1], p.wi, p.wj, p.ri, p.rj, p.mi, p.mj, p.ii, p.ij, sep, b, INF
+    )
     vi, vj, wi, wj = p.after(pn, pt)
     gn2, _ = contact_velocity(p.n, vi, vj, wi, wj, p.ri, p.rj)
     assert gn2 == pytest.approx(-sep, rel=0, abs=1e-12 * (np.abs(gv).sum() + sep))
     gn, _ = p.g()
     e = 0.37
-    assert pair_impulse(p.n[0], p.n[1], gv[0], gv[1], p.wi, p.wj, p.ri, p.rj, p.mi, p.mj,
-                        p.ii, p.ij, e, b, INF) == pytest.approx(
-        pair_impulse_sep(p.n[0], p.n[1], gv[0], gv[1], p.wi, p.wj, p.ri, p.rj, p.mi, p.mj,
-                         p.ii, p.ij, e * gn, b, INF), rel=1e-14, abs=1e-14)
+    assert pair_impulse(
+        p.n[0], p.n[1], gv[0], gv[1], p.wi, p.wj, p.ri, p.rj, p.mi, p.mj, p.ii, p.ij, e, b, INF
+    ) == pytest.approx(
+        pair_impulse_sep(
+            p.n[0],
+            p.n[1],
+            gv[0],
+            gv[1],
+            p.wi,
+            p.wj,
+            p.ri,
+            p.rj,
+            p.mi,
+            p.mj,
+            p.ii,
+            p.ij,
+            e * gn,
+            b,
+            INF,
+        ),
+        rel=1e-14,
+        abs=1e-14,
+    )
 
 
 @pytest.mark.parametrize("e", [0.0, 0.6, 1.0])
@@ -324,8 +389,9 @@ def test_pair_impulse_sep_sets_separation_speed(p, sep, b):
 def test_head_on_smooth_matches_one_dimensional_collision(e, m1, m2):
     # textbook 1D collision: v1' = ((m1 - e m2) v1 + (1 + e) m2 v2) / (m1 + m2)
     v1, v2 = 1.3, -0.4
-    vi, vj, wi, wj = apply_pair_collision([0, 0], [2.5, 0], [v1, 0], [v2, 0], 0.2, -0.1,
-                                          1.0, 1.5, m1, m2, 0.5, 0.5, e=e, b=-1.0)
+    vi, vj, wi, wj = apply_pair_collision(
+        [0, 0], [2.5, 0], [v1, 0], [v2, 0], 0.2, -0.1, 1.0, 1.5, m1, m2, 0.5, 0.5, e=e, b=-1.0
+    )
     assert vi[0] == pytest.approx(((m1 - e * m2) * v1 + (1 + e) * m2 * v2) / (m1 + m2))
     assert vj[0] == pytest.approx(((m2 - e * m1) * v2 + (1 + e) * m1 * v1) / (m1 + m2))
     assert vi[1] == 0.0 and vj[1] == 0.0
@@ -337,18 +403,19 @@ def test_head_on_smooth_matches_one_dimensional_collision(e, m1, m2):
 def test_apply_pair_collision_front_end(p, e, b, mu):
     ki = p.ii / (p.mi * p.ri**2)
     kj = p.ij / (p.mj * p.rj**2)
-    vi, vj, wi, wj = apply_pair_collision(p.pos_i, p.pos_j, p.vi, p.vj, p.wi, p.wj, p.ri,
-                                          p.rj, p.mi, p.mj, ki, kj, e, b, mu)
+    vi, vj, wi, wj = apply_pair_collision(
+        p.pos_i, p.pos_j, p.vi, p.vj, p.wi, p.wj, p.ri, p.rj, p.mi, p.mj, ki, kj, e, b, mu
+    )
     gn, gt = p.g()
     gn2, gt2 = contact_velocity(p.n, vi, vj, wi, wj, p.ri, p.rj)
-    tol = 1e-11 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi)
-                   + p.rj * abs(p.wj))
+    tol = 1e-11 * (np.abs(p.vi).sum() + np.abs(p.vj).sum() + p.ri * abs(p.wi) + p.rj * abs(p.wj))
     assert gn2 == pytest.approx(-e * gn, rel=0, abs=tol)
     if not math.isfinite(mu):
         assert gt2 == pytest.approx(-b * gt, rel=0, abs=tol)
     scale = p.mi * np.abs(p.vi).sum() + p.mj * np.abs(p.vj).sum()
-    np.testing.assert_allclose(p.mi * vi + p.mj * vj, p.mi * p.vi + p.mj * p.vj,
-                               rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(
+        p.mi * vi + p.mj * vj, p.mi * p.vi + p.mj * p.vj, rtol=0, atol=1e-13 * scale
+    )
     lost = p.energy(p.vi, p.vj, p.wi, p.wj) - p.energy(vi, vj, wi, wj)
     assert lost >= -1e-12 * p.scale_energy()
 
@@ -380,8 +447,9 @@ def test_wall_type_a_contact_point_leaves_with_wall_velocity(hit, e):
     side, r, m, inertia, u, v, w, uw = hit
     n = np.array([0.0, -float(side)])
     pn, pt = wall_pair_impulse(side, r, m, inertia, u, v, w, uw, e, 0.0)
-    vel, _, w2, _ = apply_impulse(pn, pt, n, [u, v], [uw, 0.0], w, 0.0, r, 0.0, m, INF,
-                                  inertia, INF)
+    vel, _, w2, _ = apply_impulse(
+        pn, pt, n, [u, v], [uw, 0.0], w, 0.0, r, 0.0, m, INF, inertia, INF
+    )
     # contact point at r + R n moves at v + w z x (R n): x component u - side R w
     # (floor: u + R w; ceiling: u - R w)
     scale = abs(u) + abs(v) + r * abs(w) + abs(uw)
@@ -401,11 +469,11 @@ def test_wall_type_a_floor_closed_form(hit, e):
     _, r, m, inertia, u, v, w, uw = hit
     k = inertia / (m * r * r)
     pn, pt = wall_pair_impulse(1, r, m, inertia, u, -abs(v), w, uw, e, 0.0)
-    vel, _, w2, _ = apply_impulse(pn, pt, [0.0, -1.0], [u, -abs(v)], [uw, 0.0], w, 0.0, r,
-                                  0.0, m, INF, inertia, INF)
+    vel, _, w2, _ = apply_impulse(
+        pn, pt, [0.0, -1.0], [u, -abs(v)], [uw, 0.0], w, 0.0, r, 0.0, m, INF, inertia, INF
+    )
     scale = abs(u) + abs(v) + r * abs(w) + abs(uw)
-    assert vel[0] - uw == pytest.approx(((u - uw) - k * r * w) / (1 + k), rel=0,
-                                        abs=1e-12 * scale)
+    assert vel[0] - uw == pytest.approx(((u - uw) - k * r * w) / (1 + k), rel=0, abs=1e-12 * scale)
     assert r * w2 == pytest.approx(-(vel[0] - uw), rel=0, abs=1e-12 * scale)
 
 
@@ -414,8 +482,9 @@ def test_wall_type_a_floor_closed_form(hit, e):
 def test_wall_elastic_conserves_energy_in_wall_frame(hit, e, b):
     side, r, m, inertia, u, v, w, uw = hit
     pn, pt = wall_pair_impulse(side, r, m, inertia, u, v, w, uw, 1.0, b)
-    vel, _, w2, _ = apply_impulse(pn, pt, [0.0, -float(side)], [u, v], [uw, 0.0], w, 0.0, r,
-                                  0.0, m, INF, inertia, INF)
+    vel, _, w2, _ = apply_impulse(
+        pn, pt, [0.0, -float(side)], [u, v], [uw, 0.0], w, 0.0, r, 0.0, m, INF, inertia, INF
+    )
     e0 = kinetic(m, [u - uw, v], inertia, w)
     e1 = kinetic(m, [vel[0] - uw, vel[1]], inertia, w2)
     assert e1 == pytest.approx(e0, rel=1e-12, abs=1e-14)
@@ -439,9 +508,11 @@ def test_wall_type_b_centre_leaves_with_wall_velocity_spin_unchanged(hit, e):
 def test_wall_impulse_signs_bottom_floor_example():
     # a disk falling onto a floor with backspin-free forward motion u = 1, w = 0, Type A:
     # k = 1/2, u' = u / (1 + k) = 2/3, w' = -u'/R (rolls forward: clockwise, negative)
-    pn, pt = pair_impulse(0.0, -1.0, 1.0, -2.0, 0.0, 0.0, 1.0, 0.0, 1.0, INF, 0.5, INF,
-                          0.5, 0.0, INF)
-    vel, _, w2, _ = apply_impulse(pn, pt, [0.0, -1.0], [1.0, -2.0], [0.0, 0.0], 0.0, 0.0,
-                                  1.0, 0.0, 1.0, INF, 0.5, INF)
+    pn, pt = pair_impulse(
+        0.0, -1.0, 1.0, -2.0, 0.0, 0.0, 1.0, 0.0, 1.0, INF, 0.5, INF, 0.5, 0.0, INF
+    )
+    vel, _, w2, _ = apply_impulse(
+        pn, pt, [0.0, -1.0], [1.0, -2.0], [0.0, 0.0], 0.0, 0.0, 1.0, 0.0, 1.0, INF, 0.5, INF
+    )
     assert vel == pytest.approx([2.0 / 3.0, 1.0])
     assert w2 == pytest.approx(-2.0 / 3.0)

@@ -28,16 +28,28 @@ def error_of(data: dict) -> str:
         ({"walls": {"bottom": {"restitution": 1.01}}}, "walls.bottom.restitution", "1.01"),
         ({"walls": {"bottom": {"restitution": -1.0}}}, "walls.bottom.restitution", "-1.0"),
         # tangential restitution b in [-1, 1]
-        ({"collisions": {"tangential_restitution": -1.5}}, "collisions.tangential_restitution",
-         "-1.5"),
-        ({"collisions": {"tangential_restitution": 1.000001}},
-         "collisions.tangential_restitution", "1.000001"),
-        ({"walls": {"bottom": {"closure": "general", "tangential_restitution": 2.0}}},
-         "walls.bottom.tangential_restitution", "2.0"),
+        (
+            {"collisions": {"tangential_restitution": -1.5}},
+            "collisions.tangential_restitution",
+            "-1.5",
+        ),
+        (
+            {"collisions": {"tangential_restitution": 1.000001}},
+            "collisions.tangential_restitution",
+            "1.000001",
+        ),
+        (
+            {"walls": {"bottom": {"closure": "general", "tangential_restitution": 2.0}}},
+            "walls.bottom.tangential_restitution",
+            "2.0",
+        ),
         # friction mu >= 0
         ({"collisions": {"friction": -0.1}}, "collisions.friction", "-0.1"),
-        ({"walls": {"bottom": {"closure": "general", "friction": -2.0}}},
-         "walls.bottom.friction", "-2.0"),
+        (
+            {"walls": {"bottom": {"closure": "general", "friction": -2.0}}},
+            "walls.bottom.friction",
+            "-2.0",
+        ),
         # inclination in (-90, 90)
         ({"system": {"angle": 90.0}}, "system.angle", "90.0"),
         ({"system": {"angle": -90.0}}, "system.angle", "-90.0"),
@@ -51,12 +63,24 @@ def error_of(data: dict) -> str:
         # the period must be longer than a diameter
         ({"system": {"length": 1.5}}, "system.length", "1.5"),
         ({"system": {"length": 2.0}}, "system.length", "2.0"),
-        ({"system": {"length": 3.0}, "particles": {"radius": 2.0}, "initial": {"columns": 1}},
-         "system.length", "3.0"),
-        ({"system": {"kind": "box", "length": 10.0, "height": 1.5},
-          "initial": {"rows": 1, "columns": 1}}, "system.height", "1.5"),
-        ({"system": {"kind": "couette", "height": 2.0}, "initial": {"rows": 1}},
-         "system.height", "2.0"),
+        (
+            {"system": {"length": 3.0}, "particles": {"radius": 2.0}, "initial": {"columns": 1}},
+            "system.length",
+            "3.0",
+        ),
+        (
+            {
+                "system": {"kind": "box", "length": 10.0, "height": 1.5},
+                "initial": {"rows": 1, "columns": 1},
+            },
+            "system.height",
+            "1.5",
+        ),
+        (
+            {"system": {"kind": "couette", "height": 2.0}, "initial": {"rows": 1}},
+            "system.height",
+            "2.0",
+        ),
         # engine numerics
         ({"engine": {"v_min": -1e-3}}, "engine.v_min", "-0.001"),
         ({"engine": {"tc": -1.0}}, "engine.tc", "-1.0"),
@@ -79,10 +103,13 @@ def test_errors_are_also_raised_by_the_constructor_and_updated():
 
 
 def test_every_bad_field_is_reported():
-    msg = error_of({"collisions": {"restitution": 2.0, "tangential_restitution": 3.0},
-                    "system": {"angle": 100.0}})
-    for field in ("collisions.restitution", "collisions.tangential_restitution",
-                  "system.angle"):
+    msg = error_of(
+        {
+            "collisions": {"restitution": 2.0, "tangential_restitution": 3.0},
+            "system": {"angle": 100.0},
+        }
+    )
+    for field in ("collisions.restitution", "collisions.tangential_restitution", "system.angle"):
         assert field in msg
 
 
@@ -93,12 +120,22 @@ def test_every_bad_field_is_reported():
         # spacing L / columns = 10/6 < 2R: the disks overlap
         ({"initial": {"columns": 6}}, ["initial", "10x6", "1.667"]),
         ({"initial": {"spacing": 1.5}}, ["initial", "1.5"]),
-        ({"system": {"kind": "box", "length": 10.0, "height": 10.0},
-          "initial": {"rows": 6, "columns": 4}}, ["initial", "6x4"]),
+        (
+            {
+                "system": {"kind": "box", "length": 10.0, "height": 10.0},
+                "initial": {"rows": 6, "columns": 4},
+            },
+            ["initial", "6x4"],
+        ),
         # it does not fit: 4 columns at spacing 3 need 12 R > L = 10 R
         ({"initial": {"spacing": 3.0}}, ["initial.columns = 4", "12", "system.length = 10"]),
-        ({"system": {"kind": "box", "length": 10.0, "height": 10.0},
-          "initial": {"rows": 4, "columns": 2, "spacing": 3.0}}, ["initial.rows = 4", "12"]),
+        (
+            {
+                "system": {"kind": "box", "length": 10.0, "height": 10.0},
+                "initial": {"rows": 4, "columns": 2, "spacing": 3.0},
+            },
+            ["initial.rows = 4", "12"],
+        ),
     ],
 )
 def test_bad_lattice_names_the_lattice(data, words):
@@ -115,15 +152,24 @@ def test_lattice_with_room_to_spare_is_accepted():
 @pytest.mark.parametrize("columns, length", [(5, 10.0), (20, 40.0)])
 def test_rows_that_close_into_rings_of_touching_disks_are_refused(columns, length):
     msg = error_of({"system": {"length": length}, "initial": {"columns": columns}})
-    for w in ("initial", f"{columns} columns", "2 R", f"system.length = {length:g} R",
-              "ring of touching disks"):
+    for w in (
+        "initial",
+        f"{columns} columns",
+        "2 R",
+        f"system.length = {length:g} R",
+        "ring of touching disks",
+    ):
         assert w in msg, (w, msg)
 
 
 def test_columns_that_close_into_rings_across_a_periodic_height_are_refused():
     # a fully periodic box 16 R on a side: 8 rows at 2 R close each column into a ring
-    msg = error_of({"system": {"kind": "box", "solid_fraction": math.pi / 16},
-                    "initial": {"rows": 8, "columns": 2}})
+    msg = error_of(
+        {
+            "system": {"kind": "box", "solid_fraction": math.pi / 16},
+            "initial": {"rows": 8, "columns": 2},
+        }
+    )
     for w in ("initial", "8 rows", "each column", "the height = 16 R"):
         assert w in msg, (w, msg)
     # the same lattice on a chute (open top) is not periodic in y: no ring
@@ -139,8 +185,15 @@ def test_a_ring_of_touching_disks_cannot_advance_in_time():
 
     rng = np.random.default_rng(3)
     pos = np.column_stack([np.arange(5) * 2.0 + 1.0, np.full(5, 4.0)])
-    st = State(pos, rng.uniform(-1, 1, (5, 2)), np.zeros(5), np.ones(5), np.ones(5),
-               np.full(5, 0.5), (10.0, math.inf))
+    st = State(
+        pos,
+        rng.uniform(-1, 1, (5, 2)),
+        np.zeros(5),
+        np.ones(5),
+        np.ones(5),
+        np.full(5, 0.5),
+        (10.0, math.inf),
+    )
     sim = Simulation(Config(), state=st)
     with pytest.raises(SimulationError, match="stopped advancing at t = 0"):
         sim.run(collisions=10**6)
@@ -219,19 +272,28 @@ ROUND_TRIP = {
     "angle and depth": {"system": {"angle": 20.0}, "initial": {"rows": 13}},
     "type B": {"walls": {"bottom": {"closure": "B", "restitution": 0.7}}},
     "general wall, friction": {
-        "walls": {"bottom": {"closure": "general", "tangential_restitution": -0.3,
-                             "friction": 0.4, "velocity": 1.5}},
+        "walls": {
+            "bottom": {
+                "closure": "general",
+                "tangential_restitution": -0.3,
+                "friction": 0.4,
+                "velocity": 1.5,
+            }
+        },
         "collisions": {"restitution": 0.9, "tangential_restitution": 0.5, "friction": 0.2},
     },
-    "box": {"system": {"kind": "box", "solid_fraction": 0.4},
-            "initial": {"rows": 6, "columns": 6}},
-    "couette": {"system": {"kind": "couette", "height": 20.0, "wall_speed": 4.0},
-                "walls": {"top": {"closure": "B"}}, "initial": {"rows": 5}},
-    "engine": {"engine": {"v_min": 0.0, "tc": 1e-4, "debug": True, "cell_size": 3.0},
-               "seed": 12345},
+    "box": {"system": {"kind": "box", "solid_fraction": 0.4}, "initial": {"rows": 6, "columns": 6}},
+    "couette": {
+        "system": {"kind": "couette", "height": 20.0, "wall_speed": 4.0},
+        "walls": {"top": {"closure": "B"}},
+        "initial": {"rows": 5},
+    },
+    "engine": {
+        "engine": {"v_min": 0.0, "tc": 1e-4, "debug": True, "cell_size": 3.0},
+        "seed": 12345,
+    },
     "time-limited run": {"run": {"collisions": None, "time": 50.0}},
-    "no wall-clock checkpoints": {"output": {"checkpoint_interval": None,
-                                             "checkpoint_time": 5.0}},
+    "no wall-clock checkpoints": {"output": {"checkpoint_interval": None, "checkpoint_time": 5.0}},
 }
 
 

@@ -35,8 +35,14 @@ def _leaves(model: type[BaseModel], prefix: str = ""):
     """Every leaf field of a config model, walked independently of the generator:
     ``(dotted path, model class, name, FieldInfo)``."""
     for name, info in model.model_fields.items():
-        sub = next((a for a in (info.annotation, *typing.get_args(info.annotation))
-                    if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        sub = next(
+            (
+                a
+                for a in (info.annotation, *typing.get_args(info.annotation))
+                if isinstance(a, type) and issubclass(a, BaseModel)
+            ),
+            None,
+        )
         path = f"{prefix}{name}"
         if sub is not None:
             yield from _leaves(sub, path + ".")
@@ -150,8 +156,18 @@ def test_summary_keys_are_documented():
 
 def test_cli_reference_covers_every_command():
     names = G.command_names()
-    assert {"run", "resume", "plot", "snapshot", "movie", "info", "validate", "reproduce",
-            "sweep", "flowmap"} <= set(names)
+    assert {
+        "run",
+        "resume",
+        "plot",
+        "snapshot",
+        "movie",
+        "info",
+        "validate",
+        "reproduce",
+        "sweep",
+        "flowmap",
+    } <= set(names)
     text = G.cli_reference()
     for name in names:
         assert f"## `granflow {name}`" in text
@@ -183,10 +199,10 @@ def test_nav_lists_every_page():
 
 
 def test_rst_markup_becomes_markdown():
-    assert G.clean_rst(":class:`~granflow.state.State` and :func:`run_to`") == \
-        "`State` and `run_to`"
-    assert G.clean_rst(":mod:`granflow.measure`, :attr:`x <a.b.x>`") == \
-        "`granflow.measure`, `x`"
+    assert (
+        G.clean_rst(":class:`~granflow.state.State` and :func:`run_to`") == "`State` and `run_to`"
+    )
+    assert G.clean_rst(":mod:`granflow.measure`, :attr:`x <a.b.x>`") == "`granflow.measure`, `x`"
     assert G.clean_rst("acts on ``j``::\n\n    v -= P") == "acts on ``j``:\n\n    v -= P"
 
 
@@ -202,16 +218,31 @@ def test_doctests_are_fenced_for_the_api_pages():
     examples = "Examples\n--------\n>>> f(1)\n1"
     assert mod.fence_doctests(examples) == examples
     text = "nu, <u>, ``<v>`` and::\n\n    <w> = 1\n\nthen <T>."
-    assert mod.escape_angle_brackets(text) == \
-        "nu, &lt;u>, ``<v>`` and::\n\n    <w> = 1\n\nthen &lt;T>."
+    assert (
+        mod.escape_angle_brackets(text)
+        == "nu, &lt;u>, ``<v>`` and::\n\n    <w> = 1\n\nthen &lt;T>."
+    )
 
 
 def test_mkdocs_build_strict(tmp_path):
     pytest.importorskip("mkdocs")
     pytest.importorskip("material")
     pytest.importorskip("mkdocstrings_handlers.python")
-    res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet",
-                          "--site-dir", str(tmp_path / "site")], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--quiet",
+            "--site-dir",
+            str(tmp_path / "site"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     assert (tmp_path / "site" / "configuration" / "index.html").is_file()

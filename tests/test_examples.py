@@ -49,9 +49,11 @@ def bounded(cfg: Config) -> Config:
         measure["average_collisions"] = min(mc.average_collisions, BOUND)
     if mc.max_transient_time is not None:
         measure["max_transient_time"] = mc.max_transient_time
-    return cfg.updated(run=run, measure=measure,
-                       output={"checkpoint": False, "figures": False,
-                               "trajectory_interval": None})
+    return cfg.updated(
+        run=run,
+        measure=measure,
+        output={"checkpoint": False, "figures": False, "trajectory_interval": None},
+    )
 
 
 def _check_run(out: Path, summary: dict) -> None:
@@ -67,8 +69,7 @@ def test_the_quick_sweep_point_that_lost_its_samples_completes(tmp_path):
     saw the free fall (0.271 sqrt(R/g)), and the 20,000 collisions then took 0.23 of time,
     so no stress sample completed. Averaging covers four intervals from when sampling began."""
     sweep = Sweep.from_toml(EXAMPLES / "sweeps" / "quick.toml")
-    [point] = [p for p in sweep.points()
-               if p.coords == {"angle": 30, "eps_p": 0.6, "seed": 3}]
+    [point] = [p for p in sweep.points() if p.coords == {"angle": 30, "eps_p": 0.6, "seed": 3}]
     cfg = point.config.updated(output={"checkpoint": False, "figures": False})
     summary = execute(cfg, tmp_path / "run")
     _check_run(tmp_path / "run", summary)
@@ -97,8 +98,9 @@ def test_every_example_sweep_runs_bounded(path, tmp_path):
     data = tomllib.loads(path.read_text())
     sweep = Sweep.from_toml(path)
     if path.name != "quick.toml":
-        axes = {a.field: {"values": [a.values[0], a.values[-1]], "name": a.name}
-                for a in sweep.axes}
+        axes = {
+            a.field: {"values": [a.values[0], a.values[-1]], "name": a.name} for a in sweep.axes
+        }
         base = bounded(sweep.base).to_dict()
         sweep = Sweep(base, axes, name=data.get("name", path.stem))
     res = sweep.run(tmp_path / "sweep", workers=2)

@@ -23,11 +23,20 @@ def error_of(data: dict) -> str:
 
 
 # --------------------------------------------------------------------------- refused
-@pytest.mark.parametrize("data, kind", [
-    ({"engine": {"v_min": 0.0}}, "chute"),
-    ({"system": {"kind": "couette", "height": 20.0, "gravity": 0.5},
-      "initial": {"rows": 5}, "engine": {"v_min": 0.0}}, "couette"),
-])
+@pytest.mark.parametrize(
+    "data, kind",
+    [
+        ({"engine": {"v_min": 0.0}}, "chute"),
+        (
+            {
+                "system": {"kind": "couette", "height": 20.0, "gravity": 0.5},
+                "initial": {"rows": 5},
+                "engine": {"v_min": 0.0},
+            },
+            "couette",
+        ),
+    ],
+)
 def test_a_velocity_floor_of_zero_is_refused_where_gravity_holds_disks_on_a_wall(data, kind):
     msg = error_of(data)
     for w in ("engine.v_min = 0.0", kind, "inelastic collapse", "allowed: > 0"):
@@ -36,22 +45,34 @@ def test_a_velocity_floor_of_zero_is_refused_where_gravity_holds_disks_on_a_wall
 
 def test_a_velocity_floor_of_zero_stays_allowed_without_gravity_or_walls():
     # the elastic tests and the cooling validation turn the guard off on purpose
-    Config(system={"kind": "box", "solid_fraction": 0.3},
-           initial={"rows": 6, "columns": 6}, engine={"v_min": 0.0})
-    Config(system={"kind": "couette", "height": 20.0, "wall_speed": 4.0},
-           initial={"rows": 5}, engine={"v_min": 0.0})
+    Config(
+        system={"kind": "box", "solid_fraction": 0.3},
+        initial={"rows": 6, "columns": 6},
+        engine={"v_min": 0.0},
+    )
+    Config(
+        system={"kind": "couette", "height": 20.0, "wall_speed": 4.0},
+        initial={"rows": 5},
+        engine={"v_min": 0.0},
+    )
     # the TC model guards instead of the floor (elastic collisions at short intervals)
     Config(engine={"v_min": 0.0, "tc": 1e-4})
     # an elastic chute cannot collapse either
-    Config(collisions={"restitution": 1.0}, walls={"bottom": {"restitution": 1.0}},
-           engine={"v_min": 0.0})
+    Config(
+        collisions={"restitution": 1.0},
+        walls={"bottom": {"restitution": 1.0}},
+        engine={"v_min": 0.0},
+    )
 
 
 @pytest.mark.parametrize("v_min", [100.0, 0.2])
 def test_a_velocity_floor_that_would_rule_the_flow_is_refused(v_min):
     msg = error_of({"engine": {"v_min": v_min}})
-    for w in (f"engine.v_min = {v_min:g}", "velocity scale is only 1 sqrt(gR) (sqrt(g R))",
-              "allowed: 0 < v_min <= 0.1"):
+    for w in (
+        f"engine.v_min = {v_min:g}",
+        "velocity scale is only 1 sqrt(gR) (sqrt(g R))",
+        "allowed: 0 < v_min <= 0.1",
+    ):
         assert w in msg, (w, msg)
 
 
@@ -59,8 +80,10 @@ def test_the_velocity_floors_bound_follows_the_configs_velocity_scale():
     cfg = Config(engine={"v_min": 0.1})  # a tenth of sqrt(gR): the largest allowed
     assert cfg.velocity_scale() == 1.0
     # a couette driven at U = 40: its scale is the wall speed
-    couette = {"system": {"kind": "couette", "height": 20.0, "wall_speed": 40.0},
-               "initial": {"rows": 5}}
+    couette = {
+        "system": {"kind": "couette", "height": 20.0, "wall_speed": 40.0},
+        "initial": {"rows": 5},
+    }
     assert Config(**couette, engine={"v_min": 4.0}).velocity_scale() == 40.0
     assert "<= 0.1 x that = 4" in error_of({**couette, "engine": {"v_min": 4.5}})
     # a chute's flow is set by gravity, not by how fast it is started
@@ -70,12 +93,13 @@ def test_the_velocity_floors_bound_follows_the_configs_velocity_scale():
 @pytest.mark.parametrize("gravity", [0.0])
 def test_a_chute_without_gravity_is_refused(gravity):
     msg = error_of({"system": {"gravity": gravity}})
-    for w in ("system.gravity = 0.0", "driven by gravity alone", "never ends",
-              "allowed: > 0"):
+    for w in ("system.gravity = 0.0", "driven by gravity alone", "never ends", "allowed: > 0"):
         assert w in msg, (w, msg)
     # other geometries need none
-    Config(system={"kind": "couette", "height": 20.0, "wall_speed": 4.0, "gravity": 0.0},
-           initial={"rows": 5})
+    Config(
+        system={"kind": "couette", "height": 20.0, "wall_speed": 4.0, "gravity": 0.0},
+        initial={"rows": 5},
+    )
 
 
 def test_a_max_velocity_the_config_itself_reaches_is_refused():
@@ -83,8 +107,9 @@ def test_a_max_velocity_the_config_itself_reaches_is_refused():
     msg = error_of({"run": {"max_velocity": 10.0}})
     for w in ("run.max_velocity = 10", "at the start", "at once", "more than 11", '"none"'):
         assert w in msg, (w, msg)
-    msg = error_of({"run": {"max_velocity": 0.5}, "initial": {"velocity": 0.0,
-                                                               "flow_velocity": 0.0}})
+    msg = error_of(
+        {"run": {"max_velocity": 0.5}, "initial": {"velocity": 0.0, "flow_velocity": 0.0}}
+    )
     assert "(sqrt(g R)), its velocity scale" in msg and "more than 1" in msg
     Config(run={"max_velocity": 12.0})
     assert Config(run={"max_velocity": None}).run.max_velocity is None
@@ -105,8 +130,12 @@ def test_a_disk_chattering_on_the_floor_stops_the_run_instead_of_hanging():
     with pytest.raises(SimulationError) as info:
         sim.run(time=100.0, collisions=5_000_000)
     msg = str(info.value)
-    for w in ("simulated time stopped advancing", "per event per disk", "engine.v_min = 1e-300",
-              "raise engine.v_min"):
+    for w in (
+        "simulated time stopped advancing",
+        "per event per disk",
+        "engine.v_min = 1e-300",
+        "raise engine.v_min",
+    ):
         assert w in msg, (w, msg)
     assert info.value.verdict == "stalled"
     assert sim.collisions < 3_000_000  # found within a couple of watch windows
@@ -148,8 +177,11 @@ def test_where_the_watchdog_looks_changes_no_trajectory(monkeypatch):
 
 def _accelerating() -> Config:
     # 45 deg, eps_p = 0.9: the bed turns into a gas that accelerates without bound
-    return Config(system={"angle": 45.0}, collisions={"restitution": 0.9},
-                  run={"max_velocity": 30.0, "collisions": 3_000_000})
+    return Config(
+        system={"angle": 45.0},
+        collisions={"restitution": 0.9},
+        run={"max_velocity": 30.0, "collisions": 3_000_000},
+    )
 
 
 def test_an_accelerating_chute_stops_as_accelerating_stopped():
@@ -164,8 +196,7 @@ def test_an_accelerating_chute_stops_as_accelerating_stopped():
     assert info.value.verdict == "accelerating, stopped"
     # looked at every 10 sqrt(R/g) at least: stopped soon after passing the limit
     gx, gy = sim.state.gravity
-    _, vel = L.synchronized(sim.state.time, sim.state.pos, sim.state.vel, sim.state.tref,
-                            gx, gy)
+    _, vel = L.synchronized(sim.state.time, sim.state.pos, sim.state.vel, sim.state.tref, gx, gy)
     rms = math.sqrt(float(np.mean(np.sum(vel**2, axis=1))))
     assert 30.0 < rms < 30.0 + 10.0 * math.sin(math.radians(45.0)) + 5.0
 
@@ -199,8 +230,7 @@ def test_a_bed_dilated_into_a_gas_stops_as_a_runaway_gas():
     n = 4
     pos = np.column_stack([np.arange(n) * 2.5 + 1.2, np.full(n, 2e4)])  # 10^4 depths up
     vel = np.column_stack([np.full(n, 3.0), np.zeros(n)])
-    st = State(pos, vel, np.zeros(n), np.ones(n), np.ones(n), np.full(n, 0.5),
-               cfg.box_size)
+    st = State(pos, vel, np.zeros(n), np.ones(n), np.ones(n), np.full(n, 0.5), cfg.box_size)
     sim = Simulation(cfg, state=st)
     with pytest.raises(RunawayFlow) as info:
         sim.run(time=50.0)
@@ -217,14 +247,25 @@ def _fast_far_pair(overlap: float = 0.0) -> Simulation:
     again across the period at a closing speed of 1800 sqrt(gR): the state of a fast
     dilute flow late in a long run, built directly. The contact time is known to
     ulp(3 x 10^5) ~ 6e-11, so a contact lands up to ~5e-8 R off: over 1e-9 R."""
-    cfg = Config(system={"angle": 0.0}, initial={"rows": 1, "columns": 2},
-                 collisions={"restitution": 1.0, "tangential_restitution": -1.0},
-                 engine={"debug": True})
+    cfg = Config(
+        system={"angle": 0.0},
+        initial={"rows": 1, "columns": 2},
+        collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+        engine={"debug": True},
+    )
     t0 = 3e5
     pos = np.array([[2.0, 1e4], [6.0, 1e4]])
     vel = np.array([[900.0, 0.0], [-900.0, 0.0]])
-    st = State(pos, vel, np.zeros(2), np.ones(2), np.ones(2), np.full(2, 0.5), cfg.box_size,
-               clock=np.array([t0]))
+    st = State(
+        pos,
+        vel,
+        np.zeros(2),
+        np.ones(2),
+        np.ones(2),
+        np.full(2, 0.5),
+        cfg.box_size,
+        clock=np.array([t0]),
+    )
     sim = Simulation(cfg, state=st)
     if overlap:
         sim.state.pos[1, 0] = sim.state.pos[0, 0] + 2.0 - overlap  # pushed into disk 0
@@ -265,14 +306,18 @@ def test_a_sweep_run_the_watchdog_stopped_as_runaway_maps_as_accelerating():
 
     from granflow.plots.flowmap import NO_DATA, run_verdicts
 
-    status = xr.DataArray(np.array(["failed"] * 4), dims=["angle"],
-                          coords={"angle": [40.0, 45.0, 50.0, 55.0]})
-    errors = np.array([
-        "granflow.simulation.RunawayFlow: accelerating, stopped at t = 80 (10,536 "
-        "collisions): the disks' root-mean-square speed is 32.6 sqrt(gR)",
-        "granflow.simulation.RunawayFlow: runaway gas, stopped at t = 13210",
-        "granflow.simulation.SimulationError: the flow jammed at t = 34.2",
-        "ValueError: something else"])
+    status = xr.DataArray(
+        np.array(["failed"] * 4), dims=["angle"], coords={"angle": [40.0, 45.0, 50.0, 55.0]}
+    )
+    errors = np.array(
+        [
+            "granflow.simulation.RunawayFlow: accelerating, stopped at t = 80 (10,536 "
+            "collisions): the disks' root-mean-square speed is 32.6 sqrt(gR)",
+            "granflow.simulation.RunawayFlow: runaway gas, stopped at t = 13210",
+            "granflow.simulation.SimulationError: the flow jammed at t = 34.2",
+            "ValueError: something else",
+        ]
+    )
     ds = xr.Dataset({"status": status, "error": (("angle",), errors)})
     verdicts = run_verdicts(ds, xr.full_like(status, np.nan, dtype=float))
     assert list(verdicts.values) == ["accelerating", "accelerating", "arrested", NO_DATA]
@@ -283,8 +328,11 @@ def test_a_verdict_survives_the_trip_to_another_process():
 
     from granflow.simulation import RunawayFlow
 
-    err = pickle.loads(pickle.dumps(RunawayFlow("accelerating, stopped at t = 80",
-                                                verdict="accelerating, stopped")))
+    err = pickle.loads(
+        pickle.dumps(
+            RunawayFlow("accelerating, stopped at t = 80", verdict="accelerating, stopped")
+        )
+    )
     assert type(err) is RunawayFlow and err.verdict == "accelerating, stopped"
     assert str(err) == "accelerating, stopped at t = 80"
 

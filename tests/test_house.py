@@ -17,8 +17,12 @@ def _sources():
 
 
 def test_every_exception_users_see_lives_in_granflow_errors():
-    elsewhere = [f"{p.relative_to(SRC)}: {m}" for p in _sources() if p.name != "errors.py"
-                 or p.parent != SRC for m in ERROR_CLASS.findall(p.read_text())]
+    elsewhere = [
+        f"{p.relative_to(SRC)}: {m}"
+        for p in _sources()
+        if p.name != "errors.py" or p.parent != SRC
+        for m in ERROR_CLASS.findall(p.read_text())
+    ]
     assert elsewhere == [], "define user-facing exceptions in granflow/errors.py"
     for name in E.__all__:
         cls = getattr(E, name)
@@ -45,16 +49,19 @@ def _import_graph() -> dict[str, set[str]]:
             for node in ast.parse(p.read_text()).body:
                 if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
                     for a in node.names:
-                        exports.setdefault(name, {})[a.asname or a.name] = (
-                            f"{name}.{node.module}")
+                        exports.setdefault(name, {})[a.asname or a.name] = f"{name}.{node.module}"
     graph: dict[str, set[str]] = {}
     for name, p in mods.items():
         pkg = name if p.name == "__init__.py" else name.rpartition(".")[0]
         deps: set[str] = set()
         tree = ast.parse(p.read_text())
-        typing_only = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
-                       and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
-                       for n in ast.walk(node)}
+        typing_only = {
+            id(n)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.If)
+            and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+            for n in ast.walk(node)
+        }
         for node in ast.walk(tree):
             if id(node) in typing_only:  # annotations only: no import at run time
                 continue
@@ -66,8 +73,7 @@ def _import_graph() -> dict[str, set[str]]:
                     target = node.module or ""
                 for a in node.names:
                     cand = f"{target}.{a.name}"
-                    deps.add(cand if cand in mods else exports.get(target, {}).get(
-                        a.name, target))
+                    deps.add(cand if cand in mods else exports.get(target, {}).get(a.name, target))
             elif isinstance(node, ast.Import):
                 deps.update(a.name for a in node.names)
         if p.name == "__init__.py":
@@ -128,8 +134,11 @@ def test_the_moved_modules_warn_and_nothing_here_uses_their_old_names():
     pattern = re.compile(r"granflow\.(rheology|statistics)\b(?!\.py)")
     aliases = {SRC / "rheology.py", SRC / "statistics.py"}
     files = [*_sources(), *(SRC.parents[1] / "tests").rglob("*.py")]
-    users = [str(p) for p in files if p not in aliases and p.name != "test_house.py"
-             and pattern.search(p.read_text())]
+    users = [
+        str(p)
+        for p in files
+        if p not in aliases and p.name != "test_house.py" and pattern.search(p.read_text())
+    ]
     assert users == [], "import from granflow.measure.rheology / .statistics"
 
 
@@ -137,8 +146,12 @@ def test_the_code_cites_the_model_page_not_a_file_outside_the_repository():
     """The model's conventions are ``docs/model.md``; ``PHYSICS.md`` is not in the tree."""
     root = SRC.parents[1]
     assert (root / "docs" / "model.md").is_file()
-    files = [*_sources(), *(root / "tests").rglob("*.py"), *(root / "docs").rglob("*.md"),
-             root / "README.md", root / "CONTRIBUTING.md"]
-    cites = [str(p) for p in files if p.name != "test_house.py" and "PHYSICS.md" in
-             p.read_text()]
+    files = [
+        *_sources(),
+        *(root / "tests").rglob("*.py"),
+        *(root / "docs").rglob("*.md"),
+        root / "README.md",
+        root / "CONTRIBUTING.md",
+    ]
+    cites = [str(p) for p in files if p.name != "test_house.py" and "PHYSICS.md" in p.read_text()]
     assert cites == []

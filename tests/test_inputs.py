@@ -48,8 +48,9 @@ def _toml(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
 def test_a_run_with_no_collision_limit_and_no_time_limit_is_refused_as_endless(tmp_path):
     cfg = _toml(tmp_path, '[run]\ncollisions = "none"\n')
     out = tmp_path / "out"
-    msg = _refused(_invoke("run", cfg, "--out", out, "-q"), "run.collisions", "never end",
-                   "run.time")
+    msg = _refused(
+        _invoke("run", cfg, "--out", out, "-q"), "run.collisions", "never end", "run.time"
+    )
     assert "error.txt" not in msg
     assert not out.exists()  # refused before any work: no run directory
     with pytest.raises(ConfigError, match="never end"):
@@ -73,8 +74,7 @@ def test_an_empty_run_is_refused_not_reported_as_a_jammed_flow(tmp_path, section
     cfg = _toml(tmp_path, section)
     out = tmp_path / "out"
     msg = _refused(_invoke("run", cfg, "--out", out, "-q"), "run.")
-    assert "jammed" not in msg and ("greater than or equal to 1" in msg
-                                    or "greater than 0" in msg)
+    assert "jammed" not in msg and ("greater than or equal to 1" in msg or "greater than 0" in msg)
     assert not out.exists()
     msg = _refused(_invoke("run", "--collisions", 0, "--out", out, "-q"), "run.collisions")
     assert "jammed" not in msg
@@ -87,15 +87,19 @@ def test_a_binary_config_file_is_refused_as_not_toml_text(tmp_path):
     _refused(_invoke("run", p, "--out", tmp_path / "out"), "bin.toml", "not a TOML text file")
     with pytest.raises(ConfigError, match="not a TOML text file"):
         Config.load(p)
-    _refused(_invoke("sweep", p, "--out", tmp_path / "sw", "--dry-run"), "bin.toml",
-             "not a TOML text file")
+    _refused(
+        _invoke("sweep", p, "--out", tmp_path / "sw", "--dry-run"),
+        "bin.toml",
+        "not a TOML text file",
+    )
 
 
 def test_a_config_path_that_is_a_directory_is_called_a_directory(tmp_path):
     msg = _refused(_invoke("run", tmp_path, "--out", tmp_path / "out"), "is a directory")
     assert "does not exist" not in msg
-    msg = _refused(_invoke("sweep", tmp_path, "--out", tmp_path / "sw", "--dry-run"),
-                   "is a directory")
+    msg = _refused(
+        _invoke("sweep", tmp_path, "--out", tmp_path / "sw", "--dry-run"), "is a directory"
+    )
     assert "does not exist" not in msg
     _refused(_invoke("run", tmp_path / "nothere.toml"), "does not exist")
 
@@ -105,21 +109,27 @@ def test_a_system_of_a_billion_disks_is_refused_before_allocating(tmp_path):
     cfg = _toml(tmp_path, "[initial]\nrows = 1000000000\n")
     out = tmp_path / "out"
     t0 = time.perf_counter()
-    _refused(_invoke("run", cfg, "--out", out, "-q"), "initial", "4,000,000,000 disks",
-             f"{C.MAX_PARTICLES:,d}")
+    _refused(
+        _invoke("run", cfg, "--out", out, "-q"),
+        "initial",
+        "4,000,000,000 disks",
+        f"{C.MAX_PARTICLES:,d}",
+    )
     assert time.perf_counter() - t0 < 10 and not out.exists()
 
 
 def test_a_domain_far_larger_than_its_disks_need_is_refused():
     with pytest.raises(ConfigError, match="cells of the neighbour grid"):
-        Config(system={"kind": "box", "length": 1e7, "height": 1e7},
-               initial={"rows": 2, "columns": 2})
+        Config(
+            system={"kind": "box", "length": 1e7, "height": 1e7}, initial={"rows": 2, "columns": 2}
+        )
     with pytest.raises(ConfigError, match="cells of the neighbour grid"):
         Config(system={"length": 1e12})
 
 
 def test_a_system_larger_than_the_machine_memory_is_refused_before_allocating(
-        monkeypatch, tmp_path):
+    monkeypatch, tmp_path
+):
     cfg = Config(initial={"rows": 100, "columns": 4})
     est = cfg.memory_estimate()
     assert 100 * 4 * C.BYTES_PER_PARTICLE < est < 1e9
@@ -129,17 +139,20 @@ def test_a_system_larger_than_the_machine_memory_is_refused_before_allocating(
     monkeypatch.setattr(C, "physical_memory", lambda: est // 2)
     p = _toml(tmp_path, cfg.to_toml())
     out = tmp_path / "out"
-    _refused(_invoke("run", p, "--out", out, "-q"), "GB of memory", "400 disks",
-             "measure.strip_width")
+    _refused(
+        _invoke("run", p, "--out", out, "-q"), "GB of memory", "400 disks", "measure.strip_width"
+    )
     assert not out.exists()
     monkeypatch.setattr(C, "physical_memory", lambda: 2 * est)
     C.check_memory(cfg)  # fits: no error
 
 
-def test_a_sweep_whose_runs_do_not_fit_in_memory_is_refused_before_running(
-        monkeypatch, tmp_path):
-    p = _toml(tmp_path, '[base]\nrun = { collisions = 1000 }\n[axes]\n'
-              '"initial.rows" = [10, 400]\n', "sw.toml")
+def test_a_sweep_whose_runs_do_not_fit_in_memory_is_refused_before_running(monkeypatch, tmp_path):
+    p = _toml(
+        tmp_path,
+        '[base]\nrun = { collisions = 1000 }\n[axes]\n"initial.rows" = [10, 400]\n',
+        "sw.toml",
+    )
     small = Config(run={"collisions": 1000}).memory_estimate()
     monkeypatch.setattr(C, "physical_memory", lambda: 2 * small)
     _refused(_invoke("sweep", p, "--out", tmp_path / "o"), "rows=400", "GB of memory")
@@ -162,18 +175,20 @@ def test_the_memory_estimate_grows_with_the_disks_the_grid_and_the_strips():
 
 
 # --------------------------------------------------------------------------- pictures
-@pytest.mark.parametrize("args, option", [
-    (("movie", "--fps", "0"), "--fps"),
-    (("movie", "--fps", "-1"), "--fps"),
-    (("movie", "--fps", "nan"), "--fps"),
-    (("movie", "--dpi", "0"), "--dpi"),
-    (("movie", "--stride", "0"), "--stride"),
-    (("snapshot", "--dpi", "0"), "--dpi"),
-    (("snapshot", "--dpi", "-5"), "--dpi"),
-    (("plot", "--dpi", "0"), "--dpi"),
-])
-def test_picture_commands_refuse_a_non_positive_frame_rate_or_resolution(
-        tmp_path, args, option):
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (("movie", "--fps", "0"), "--fps"),
+        (("movie", "--fps", "-1"), "--fps"),
+        (("movie", "--fps", "nan"), "--fps"),
+        (("movie", "--dpi", "0"), "--dpi"),
+        (("movie", "--stride", "0"), "--stride"),
+        (("snapshot", "--dpi", "0"), "--dpi"),
+        (("snapshot", "--dpi", "-5"), "--dpi"),
+        (("plot", "--dpi", "0"), "--dpi"),
+    ],
+)
+def test_picture_commands_refuse_a_non_positive_frame_rate_or_resolution(tmp_path, args, option):
     cmd, *rest = args
     msg = _refused(_invoke(cmd, tmp_path, *rest), option)
     assert "no such run directory" not in msg and "not found" not in msg
@@ -191,16 +206,21 @@ def test_the_picture_functions_refuse_a_non_positive_frame_rate_or_resolution(tm
 
 
 # --------------------------------------------------------------------------- geometry fields
-@pytest.mark.parametrize("data, field", [
-    ({"system": {"kind": "chute", "height": 5.0}}, "system.height"),
-    ({"system": {"kind": "box", "angle": 20.0}}, "system.angle"),
-    ({"system": {"kind": "couette", "height": 20.0, "angle": 10.0}}, "system.angle"),
-    ({"system": {"kind": "shear", "shear_rate": 1.0, "angle": 45.0}}, "system.angle"),
-    ({"system": {"kind": "box"}, "walls": {"bottom": {"restitution": 0.5}}}, "walls.bottom"),
-    ({"system": {"kind": "shear", "shear_rate": 1.0},
-      "walls": {"bottom": {"closure": "B"}}}, "walls.bottom"),
-    ({"system": {"kind": "box"}, "engine": {"grid_update": 0}}, "engine.grid_update"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"system": {"kind": "chute", "height": 5.0}}, "system.height"),
+        ({"system": {"kind": "box", "angle": 20.0}}, "system.angle"),
+        ({"system": {"kind": "couette", "height": 20.0, "angle": 10.0}}, "system.angle"),
+        ({"system": {"kind": "shear", "shear_rate": 1.0, "angle": 45.0}}, "system.angle"),
+        ({"system": {"kind": "box"}, "walls": {"bottom": {"restitution": 0.5}}}, "walls.bottom"),
+        (
+            {"system": {"kind": "shear", "shear_rate": 1.0}, "walls": {"bottom": {"closure": "B"}}},
+            "walls.bottom",
+        ),
+        ({"system": {"kind": "box"}, "engine": {"grid_update": 0}}, "engine.grid_update"),
+    ],
+)
 def test_a_geometry_field_the_kind_does_not_use_is_refused(data, field):
     with pytest.raises(ConfigError) as info:
         Config.model_validate({**data, "initial": {"rows": 2, "columns": 2}})
@@ -210,16 +230,23 @@ def test_a_geometry_field_the_kind_does_not_use_is_refused(data, field):
 
 def test_system_height_on_a_chute_is_refused_on_the_command_line(tmp_path):
     cfg = _toml(tmp_path, '[system]\nkind = "chute"\nheight = 5.0\n')
-    _refused(_invoke("run", cfg, "--out", tmp_path / "out", "-q"), "system.height = 5.0",
-             "'chute'", "leave it out")
+    _refused(
+        _invoke("run", cfg, "--out", tmp_path / "out", "-q"),
+        "system.height = 5.0",
+        "'chute'",
+        "leave it out",
+    )
 
 
-@pytest.mark.parametrize("data", [
-    {},
-    {"system": {"kind": "box", "height": 12.0}, "initial": {"rows": 2, "columns": 2}},
-    {"system": {"kind": "shear", "solid_fraction": 0.3, "shear_rate": 1.0}},
-    {"system": {"kind": "couette", "height": 30.0}, "walls": {"bottom": {"closure": "B"}}},
-])
+@pytest.mark.parametrize(
+    "data",
+    [
+        {},
+        {"system": {"kind": "box", "height": 12.0}, "initial": {"rows": 2, "columns": 2}},
+        {"system": {"kind": "shear", "solid_fraction": 0.3, "shear_rate": 1.0}},
+        {"system": {"kind": "couette", "height": 30.0}, "walls": {"bottom": {"closure": "B"}}},
+    ],
+)
 def test_every_geometry_reloads_its_own_resolved_config(data):
     cfg = Config.model_validate(data)
     assert Config.from_toml(cfg.to_toml()) == cfg
@@ -243,8 +270,10 @@ def _shipped_configs():
             yield f"reproduce {c.name}.s{s}", c.config(s)
             yield f"reproduce {c.name}.s{s} quick", c.config(s, scale=0.01)
     for _, kind, value, _, _ in cases.chi_tasks():
-        yield (f"reproduce chi {kind} {value}", simple_shear_config(float(value))
-               if kind == "shear" else couette_config(str(value)))
+        yield (
+            f"reproduce chi {kind} {value}",
+            simple_shear_config(float(value)) if kind == "shear" else couette_config(str(value)),
+        )
 
 
 def test_every_shipped_example_config_is_valid():
@@ -284,39 +313,48 @@ def test_no_help_text_loses_its_square_brackets():
                 assert f"[{word}]" in shown, (name, word, shown)
 
 
-@pytest.mark.parametrize("axes", [
-    {"system.angle": {"start": 0, "stop": 45, "num": 100_000_000}},
-    {"system.angle": {"start": 0.0, "stop": 45.0, "step": 1e-6}},
-    {"system.angle": {"start": 20, "stop": 40, "num": 100},
-     "collisions.restitution": {"start": 0.5, "stop": 0.9, "num": 100},
-     "seed": {"start": 1, "stop": 100, "step": 1}},
-])
+@pytest.mark.parametrize(
+    "axes",
+    [
+        {"system.angle": {"start": 0, "stop": 45, "num": 100_000_000}},
+        {"system.angle": {"start": 0.0, "stop": 45.0, "step": 1e-6}},
+        {
+            "system.angle": {"start": 20, "stop": 40, "num": 100},
+            "collisions.restitution": {"start": 0.5, "stop": 0.9, "num": 100},
+            "seed": {"start": 1, "stop": 100, "step": 1},
+        },
+    ],
+)
 def test_a_sweep_beyond_the_bound_is_refused_before_expanding(tmp_path, axes):
     t0 = time.perf_counter()
     with pytest.raises(SweepError) as info:
         Sweep(Config(run={"collisions": 1000}), axes)
     assert time.perf_counter() - t0 < 5
     msg = str(info.value)
-    assert f"{MAX_POINTS:,d}" in msg and ("100,000,000" in msg or "45,000,001" in msg
-                                          or "1,000,000 runs" in msg), msg
+    assert f"{MAX_POINTS:,d}" in msg and (
+        "100,000,000" in msg or "45,000,001" in msg or "1,000,000 runs" in msg
+    ), msg
 
 
 def test_an_oversized_sweep_file_is_refused_on_the_command_line(tmp_path):
-    p = _toml(tmp_path, '[axes]\n"system.angle" = { start = 0, stop = 45, num = 100000000 }\n',
-              "sw.toml")
+    p = _toml(
+        tmp_path, '[axes]\n"system.angle" = { start = 0, stop = 45, num = 100000000 }\n', "sw.toml"
+    )
     t0 = time.perf_counter()
-    _refused(_invoke("sweep", p, "--out", tmp_path / "o", "--dry-run"), "100,000,000",
-             f"{MAX_POINTS:,d}")
+    _refused(
+        _invoke("sweep", p, "--out", tmp_path / "o", "--dry-run"), "100,000,000", f"{MAX_POINTS:,d}"
+    )
     assert time.perf_counter() - t0 < 10
 
 
 # --------------------------------------------------------------------------- jammed flows
 def test_the_jam_message_suggests_a_period_that_is_not_a_whole_number_of_diameters():
     # 3x4 disks from rest at 20 deg on L = 10 R: the bottom row crystallizes and jams
-    cfg = Config(system={"angle": 20.0},
-                 initial={"rows": 3, "columns": 4, "velocity": 0.0, "flow_velocity": 0.0,
-                          "spin": 0.0},
-                 engine={"jam_window": 1000})
+    cfg = Config(
+        system={"angle": 20.0},
+        initial={"rows": 3, "columns": 4, "velocity": 0.0, "flow_velocity": 0.0, "spin": 0.0},
+        engine={"jam_window": 1000},
+    )
     sim = Simulation(cfg)
     with pytest.raises(SimulationError) as info:
         sim.run(collisions=5_000_000)

@@ -19,8 +19,11 @@ from tests.conftest import Bomb, assert_same_checkpoint
 
 
 def _cfg(**output) -> Config:
-    return Config(run={"collisions": 30_000}, measure={"until_steady": False},
-                  output={"checkpoint_time": 0.5, "trajectory_interval": 0.5, **output})
+    return Config(
+        run={"collisions": 30_000},
+        measure={"until_steady": False},
+        output={"checkpoint_time": 0.5, "trajectory_interval": 0.5, **output},
+    )
 
 
 def _same_checkpoints(a, b) -> None:
@@ -52,8 +55,9 @@ def test_crash_then_resume_equals_uninterrupted(tmp_path, fmt, measure, no_figur
     assert not ck.complete and ck.time == 1.5
     assert count_frames(tmp_path / "a" / f"trajectory.{fmt}") >= 4
     got = R.resume(tmp_path / "a", observers=[Bomb()], measure=measure)
-    assert {k: v for k, v in got.items() if "second" not in k} == \
-        {k: v for k, v in ref.items() if "second" not in k}
+    assert {k: v for k, v in got.items() if "second" not in k} == {
+        k: v for k, v in ref.items() if "second" not in k
+    }
     assert _summary(tmp_path / "a") == _summary(tmp_path / "ref")
     _same_checkpoints(tmp_path / "a", tmp_path / "ref")
     ta = (tmp_path / "a" / f"trajectory.{fmt}").read_bytes()
@@ -62,7 +66,8 @@ def test_crash_then_resume_equals_uninterrupted(tmp_path, fmt, measure, no_figur
         assert ta == tr
     else:
         assert count_frames(tmp_path / "a" / "trajectory.gsd") == count_frames(
-            tmp_path / "ref" / "trajectory.gsd")
+            tmp_path / "ref" / "trajectory.gsd"
+        )
     # the measurement files (if granflow.measure is there) are the same too
     for name in ("profiles.csv", "series.csv"):
         if (tmp_path / "ref" / name).exists():
@@ -79,8 +84,9 @@ def test_execute_writes_a_complete_checkpoint(tmp_path):
 
 
 def test_no_checkpoint_when_disabled(tmp_path):
-    R.execute(Config(run={"collisions": 2000}, output={"checkpoint": False}), tmp_path,
-              measure=False)
+    R.execute(
+        Config(run={"collisions": 2000}, output={"checkpoint": False}), tmp_path, measure=False
+    )
     assert not (tmp_path / CHECKPOINT_NAME).exists()
     with pytest.raises(CheckpointError, match="no checkpoint file"):
         R.resume(tmp_path)
@@ -176,8 +182,7 @@ def test_resume_refuses_another_config(tmp_path):
     with pytest.raises(CheckpointError, match="different configuration"):
         R.resume(tmp_path, config=other)
     # output settings may change
-    s = R.resume(tmp_path, config=_cfg(checkpoint_interval=1.0), observers=[Bomb()],
-                 measure=False)
+    s = R.resume(tmp_path, config=_cfg(checkpoint_interval=1.0), observers=[Bomb()], measure=False)
     assert s["collisions"] == 30_000
 
 
@@ -209,14 +214,19 @@ def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, phase):
     again when averaging starts; a crash in the probe (at 500 collisions), in the
     transient or in the averaging window (half-way through each, as the uninterrupted
     run found them) and a resume give the uninterrupted run's files."""
-    cfg = Config(run={"collisions": 20_000},
-                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
-                 output={"checkpoint_time": 0.5, "checkpoint_interval": None})
+    cfg = Config(
+        run={"collisions": 20_000},
+        measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
+        output={"checkpoint_time": 0.5, "checkpoint_interval": None},
+    )
     ref = R.execute(cfg, tmp_path / "ref", observers=[CollisionBomb()])
     probe = max(1000, 10 * cfg.initial.rows * cfg.initial.columns)  # the probe's minimum
     transient = ref["transient_collisions"]
-    crash_at = {"probe": 500, "transient": (probe + transient) // 2,
-                "averaging": transient + ref["averaging_collisions"] // 2}[phase]
+    crash_at = {
+        "probe": 500,
+        "transient": (probe + transient) // 2,
+        "averaging": transient + ref["averaging_collisions"] // 2,
+    }[phase]
     assert probe < transient, "the transient must outlast the probe for this test"
     with pytest.raises(RuntimeError, match="boom"):
         R.execute(cfg, tmp_path / "a", observers=[CollisionBomb(at=crash_at)])
@@ -236,19 +246,25 @@ def test_auto_sampling_resumes_bit_for_bit(tmp_path, no_figures, phase):
 
 @pytest.mark.parametrize("where", ["middle", "end"])
 def test_auto_interval_of_the_averaging_window_survives_a_resume_in_the_last_chunk(
-        tmp_path, no_figures, monkeypatch, where):
+    tmp_path, no_figures, monkeypatch, where
+):
     """The auto interval of the averaging window is the rate over the last transient chunk,
     from the chunk's start: a checkpoint in the middle of that chunk, or exactly at its end
     (where the rate from the checkpoint would be 0 collisions in 0 time, and the interval
     the fallback 0.05), resumes to the uninterrupted run's files."""
     from granflow.io.checkpoint import Checkpointer
 
-    cfg = Config(run={"collisions": 20_000},
-                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
-                 output={"checkpoint_time": 0.5, "checkpoint_interval": None})
+    cfg = Config(
+        run={"collisions": 20_000},
+        measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
+        output={"checkpoint_time": 0.5, "checkpoint_interval": None},
+    )
     ref = R.execute(cfg, tmp_path / "ref", observers=[CollisionBomb()])
-    plan = {k[5:]: v for k, v in read_checkpoint(tmp_path / "ref").measure.items()
-            if k.startswith("plan_")}
+    plan = {
+        k[5:]: v
+        for k, v in read_checkpoint(tmp_path / "ref").measure.items()
+        if k.startswith("plan_")
+    }
     start, end = plan["last_c"], ref["transient_collisions"]  # the last chunk (c0 = 0)
     assert 0 < start < end
     if where == "middle":  # a checkpoint every 1,000 collisions, a crash half-way
@@ -279,15 +295,17 @@ def test_auto_interval_of_the_averaging_window_survives_a_resume_in_the_last_chu
     assert (ck.collisions == end) == (where == "end")
     got = R.resume(tmp_path / "a", observers=[CollisionBomb()])
     assert read_checkpoint(tmp_path / "a").measure["plan_interval"] == plan["interval"]
-    assert json.dumps({k: v for k, v in got.items() if "second" not in k}, sort_keys=True) \
-        == json.dumps({k: v for k, v in ref.items() if "second" not in k}, sort_keys=True)
+    assert json.dumps(
+        {k: v for k, v in got.items() if "second" not in k}, sort_keys=True
+    ) == json.dumps({k: v for k, v in ref.items() if "second" not in k}, sort_keys=True)
     _same_checkpoints(tmp_path / "a", tmp_path / "ref")
     for name in ("profiles.csv", "series.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "ref" / name).read_bytes()
 
 
 def test_a_disk_that_fills_up_ends_the_run_clearly_and_keeps_the_last_checkpoint(
-        tmp_path, no_figures, monkeypatch):
+    tmp_path, no_figures, monkeypatch
+):
     """The disk is full from the third checkpoint on: the run ends with a CheckpointError
     that says so (not a crash in HDF5), the second checkpoint is intact, no temporary
     file is left, and once there is room again the resume gives the uninterrupted run."""
@@ -325,8 +343,9 @@ def test_a_disk_that_fills_up_ends_the_run_clearly_and_keeps_the_last_checkpoint
     assert ck.time == 1.0 and not ck.complete  # the second one (t = 0.5, 1.0)
     assert not [p.name for p in (tmp_path / "a").iterdir() if p.name.endswith(".tmp")]
     got = R.resume(tmp_path / "a", observers=[Bomb()])
-    assert {k: v for k, v in got.items() if "second" not in k} == \
-        {k: v for k, v in ref.items() if "second" not in k}
+    assert {k: v for k, v in got.items() if "second" not in k} == {
+        k: v for k, v in ref.items() if "second" not in k
+    }
     _same_checkpoints(tmp_path / "a", tmp_path / "ref")
 
 
@@ -348,16 +367,18 @@ def test_the_space_check_counts_the_measurement(tmp_path, monkeypatch):
     sim = Simulation(cfg)
     need = 2 * checkpoint_size(sim, attach_standard(sim)) + (1 << 20)
     _free(monkeypatch, need - 1)
-    with pytest.raises(OSError, match=f"only {need - 1:,d} bytes free, a run needs at least "
-                                      f"{need:,d}"):
+    with pytest.raises(
+        OSError, match=f"only {need - 1:,d} bytes free, a run needs at least {need:,d}"
+    ):
         R.execute(cfg, tmp_path / "a")
     assert not (tmp_path / "a" / "config.toml").exists()
     _free(monkeypatch, need)
     R.execute(cfg, tmp_path / "b", checkpoint=False)
 
 
-def test_the_space_check_of_a_resume_counts_the_checkpoint_it_resumes(tmp_path, no_figures,
-                                                                        monkeypatch):
+def test_the_space_check_of_a_resume_counts_the_checkpoint_it_resumes(
+    tmp_path, no_figures, monkeypatch
+):
     cfg = _cfg()
     with pytest.raises(RuntimeError):
         R.execute(cfg, tmp_path, observers=[Bomb(at=1.2)])
@@ -393,8 +414,11 @@ def test_signals_outside_the_event_loop_interrupt_at_once_but_not_inside_hdf5():
         sig._handler(signum, None)
         assert sig.caught == name
         sig = fresh()
-        with pytest.raises(R.RunInterrupted, match=f"interrupted by {name} at t = 1.5 "
-                                                   r"\(123 collisions\)"):
+        with pytest.raises(
+            R.RunInterrupted,
+            match=f"interrupted by {name} at t = 1.5 "
+            r"\(123 collisions\)",
+        ):
             sig._handler(signum, None)
         sig = fresh()
         reached = []
@@ -412,8 +436,10 @@ def test_the_auto_sampling_probe_reports_its_progress(tmp_path, no_figures):
     """The probe that measures the collision rate goes through the runner's hook like every
     other phase (it did not: no progress, no wall-clock checkpoint and no signal handled
     until it was over, minutes for a large system)."""
-    cfg = Config(run={"collisions": 20_000},
-                 measure={"sample_interval": "auto", "max_transient_collisions": 60_000})
+    cfg = Config(
+        run={"collisions": 20_000},
+        measure={"sample_interval": "auto", "max_transient_collisions": 60_000},
+    )
     seen = []
     R.execute(cfg, None, progress=seen.append)
     probe = [p for p in seen if p.phase == "probe"]

@@ -54,8 +54,7 @@ def test_run_whichever_comes_first(base_sim):
     assert base_sim.state.time == pytest.approx(t + 0.01, rel=1e-15)
 
 
-@pytest.mark.parametrize("kw", [{}, {"collisions": -1}, {"time": -1.0},
-                                {"time": float("nan")}])
+@pytest.mark.parametrize("kw", [{}, {"collisions": -1}, {"time": -1.0}, {"time": float("nan")}])
 def test_run_bad_arguments(base_sim, kw):
     with pytest.raises(ValueError):
         base_sim.run(**kw)
@@ -118,8 +117,15 @@ def test_log_energy_column_matches_the_state():
 def test_summary_keys(base_sim):
     base_sim.run(collisions=500)
     s = base_sim.summary()
-    for key in ("collisions", "wall_collisions", "events", "time", "wall_seconds",
-                "collisions_per_second", "seed"):
+    for key in (
+        "collisions",
+        "wall_collisions",
+        "events",
+        "time",
+        "wall_seconds",
+        "collisions_per_second",
+        "seed",
+    ):
         assert key in s
     assert s["collisions"] == 500
     assert s["seed"] == base_sim.config.seed

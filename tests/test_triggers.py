@@ -85,13 +85,16 @@ def test_a_user_condition_filters_a_schedule():
     assert len(at) > 0 and np.all(at[:, 1] > 5000)
 
 
-@pytest.mark.parametrize("make, words", [
-    (lambda: And(Periodic(1.0), EveryCollisions(10)), "exactly one schedule"),
-    (lambda: Not(Periodic(1.0)), "is a schedule"),
-    (lambda: Or(Periodic(1.0), Before(time=1.0)), "is a condition"),
-    (lambda: Or(), "at least one"),
-    (lambda: And(Periodic(1.0), 3), "is not a trigger"),
-])
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda: And(Periodic(1.0), EveryCollisions(10)), "exactly one schedule"),
+        (lambda: Not(Periodic(1.0)), "is a schedule"),
+        (lambda: Or(Periodic(1.0), Before(time=1.0)), "is a condition"),
+        (lambda: Or(), "at least one"),
+        (lambda: And(Periodic(1.0), 3), "is not a trigger"),
+    ],
+)
 def test_combinations_that_cannot_mean_anything_are_refused(make, words):
     with pytest.raises((TypeError, ValueError), match=words):
         make()

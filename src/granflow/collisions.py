@@ -102,8 +102,9 @@ def energy_loss(pn, pt, gn, gt, inv_mstar, inv_mt):
     return pn * gn - 0.5 * pn * pn * inv_mstar + pt * gt - 0.5 * pt * pt * inv_mt
 
 
-def apply_pair_collision(pos_i, pos_j, vel_i, vel_j, w_i, w_j, r_i, r_j, m_i, m_j, k_i, k_j,
-                         e, b, mu=np.inf):
+def apply_pair_collision(
+    pos_i, pos_j, vel_i, vel_j, w_i, w_j, r_i, r_j, m_i, m_j, k_i, k_j, e, b, mu=np.inf
+):
     """Return the post-collision ``(vel_i, vel_j, w_i, w_j)`` for two disks in contact.
 
     A readable Python front end to :func:`pair_impulse` for notebooks and tests; the event
@@ -123,9 +124,23 @@ def apply_pair_collision(pos_i, pos_j, vel_i, vel_j, w_i, w_j, r_i, r_j, m_i, m_
     i_i = k_i * m_i * r_i * r_i
     i_j = k_j * m_j * r_j * r_j
     gv = vel_i - vel_j
-    pn, pt = pair_impulse(n[0], n[1], gv[0], gv[1], float(w_i), float(w_j), float(r_i),
-                          float(r_j), float(m_i), float(m_j), i_i, i_j, float(e), float(b),
-                          float(mu))
+    pn, pt = pair_impulse(
+        n[0],
+        n[1],
+        gv[0],
+        gv[1],
+        float(w_i),
+        float(w_j),
+        float(r_i),
+        float(r_j),
+        float(m_i),
+        float(m_j),
+        i_i,
+        i_j,
+        float(e),
+        float(b),
+        float(mu),
+    )
     t = np.array([-n[1], n[0]])
     p = pn * n + pt * t
     return (vel_i - p / m_i, vel_j + p / m_j, w_i - r_i * pt / i_i, w_j - r_j * pt / i_j)

@@ -78,8 +78,9 @@ V_MIN_FRACTION = 0.1
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False,
-                              strict=True)
+    model_config = ConfigDict(
+        extra="forbid", validate_assignment=True, allow_inf_nan=False, strict=True
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -88,9 +89,16 @@ class _Section(BaseModel):
         # since the schema is strict: no bool for an int, no "30" or 30.0 for an int, no
         # string for a number
         if isinstance(data, dict):
-            return {k: (None if isinstance(v, str) and v == NONE
-                        else v.item() if isinstance(v, np.generic) else v)
-                    for k, v in data.items()}
+            return {
+                k: (
+                    None
+                    if isinstance(v, str) and v == NONE
+                    else v.item()
+                    if isinstance(v, np.generic)
+                    else v
+                )
+                for k, v in data.items()
+            }
         return data
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -110,8 +118,9 @@ class SystemConfig(_Section):
     ``shear_rate``: unbounded simple shear."""
 
     kind: Literal["chute", "box", "couette", "shear"] = Field(
-        "chute", description="geometry: chute (the paper's), box (periodic, no walls), "
-        "couette (two walls) or shear (Lees-Edwards simple shear)"
+        "chute",
+        description="geometry: chute (the paper's), box (periodic, no walls), "
+        "couette (two walls) or shear (Lees-Edwards simple shear)",
     )
     length: float = Field(10.0, gt=0, description="period L along x, in R")
     height: float | None = Field(
@@ -122,15 +131,18 @@ class SystemConfig(_Section):
     )
     angle: float = Field(30.0, gt=-90, lt=90, description="chute inclination alpha (degrees)")
     gravity: float | None = Field(
-        None, ge=0, description="gravity in units of g; default 1 for a chute (> 0: gravity "
-        "alone drives a chute), 0 otherwise"
+        None,
+        ge=0,
+        description="gravity in units of g; default 1 for a chute (> 0: gravity "
+        "alone drives a chute), 0 otherwise",
     )
     shear_rate: float | None = Field(
         None, description="shear only: du/dy imposed by the Lees-Edwards images (sqrt(g/R))"
     )
     wall_speed: float | None = Field(
-        None, description="couette only: relative wall speed U; the bottom wall moves at "
-        "-U/2 and the top wall at +U/2 along x (sqrt(gR)); replaces walls.*.velocity"
+        None,
+        description="couette only: relative wall speed U; the bottom wall moves at "
+        "-U/2 and the top wall at +U/2 along x (sqrt(gR)); replaces walls.*.velocity",
     )
 
     @property
@@ -169,8 +181,9 @@ class WallConfig(_Section):
     ``tangential_restitution`` and ``friction``."""
 
     closure: Literal["A", "B", "general"] = Field(
-        "A", description="A: the contact point leaves with the wall's velocity; B: the centre "
-        "does, spin unchanged; general: tangential_restitution b and friction mu"
+        "A",
+        description="A: the contact point leaves with the wall's velocity; B: the centre "
+        "does, spin unchanged; general: tangential_restitution b and friction mu",
     )
     restitution: float = Field(0.8, ge=0, le=1, description="normal restitution eps_w")
     tangential_restitution: float | None = Field(
@@ -236,13 +249,15 @@ class InitialConfig(_Section):
     perturbation: float = Field(0.5, ge=0, le=1, description="fraction of the free gap")
     velocity: float = Field(3.0, ge=0, description="scale of the random u, v (sqrt(gR))")
     flow_velocity: float | None = Field(
-        None, description="a mean velocity along x added to every disk (sqrt(gR)); "
-        "default 5 for a chute, 0 otherwise"
+        None,
+        description="a mean velocity along x added to every disk (sqrt(gR)); "
+        "default 5 for a chute, 0 otherwise",
     )
     spin: float = Field(3.0, ge=0, description="scale of the random spin (sqrt(g/R))")
     distribution: Literal["uniform", "normal"] = Field(
-        "uniform", description="uniform: u, v, spin uniform in [-scale, scale]; normal: "
-        "u, v normal with standard deviation velocity (spin stays uniform)"
+        "uniform",
+        description="uniform: u, v, spin uniform in [-scale, scale]; normal: "
+        "u, v normal with standard deviation velocity (spin stays uniform)",
     )
 
 
@@ -250,43 +265,54 @@ class EngineConfig(_Section):
     """Numerical controls of the event loop."""
 
     v_min: float = Field(
-        1e-3, ge=0, description="collapse guard: every collision (pair or wall) separates "
+        1e-3,
+        ge=0,
+        description="collapse guard: every collision (pair or wall) separates "
         "at a normal speed of at least this, g_n' = -max(e g_n, v_min), so a disk held on a "
         "wall by gravity micro-bounces instead of collapsing (sqrt(gR)); at most a tenth "
         "of the config's velocity scale, and > 0 where gravity holds disks on a wall "
-        "(0 turns the floor off: only with engine.tc > 0, or without gravity or walls)"
+        "(0 turns the floor off: only with engine.tc > 0, or without gravity or walls)",
     )
-    tc: float = Field(
-        0.0, ge=0, description="TC-model time t_c (sqrt(R/g)); 0 disables it"
-    )
+    tc: float = Field(0.0, ge=0, description="TC-model time t_c (sqrt(R/g)); 0 disables it")
     cell_size: float | None = Field(
         None, gt=0, description="cell side (R); default: the smallest >= 1 diameter"
     )
     grid_update: int = Field(
-        1000, ge=0, description="chute/couette: collisions between updates of the cell "
-        "grid's velocity to the mean flow (fewer cell crossings in a fast flow); 0: fixed grid"
+        1000,
+        ge=0,
+        description="chute/couette: collisions between updates of the cell "
+        "grid's velocity to the mean flow (fewer cell crossings in a fast flow); 0: fixed grid",
     )
     jam_fraction: float = Field(
-        0.995, gt=0, le=1, description="stop with an error when more than this fraction of "
-        "jam_window collisions hit the v_min floor (a jammed, crystallized flow); 1 disables"
+        0.995,
+        gt=0,
+        le=1,
+        description="stop with an error when more than this fraction of "
+        "jam_window collisions hit the v_min floor (a jammed, crystallized flow); 1 disables",
     )
     jam_window: int = Field(1_000_000, ge=1000, description="collisions per jam check")
     debug: bool = Field(False, description="check the no-overlap invariant after each event")
     overlap_tolerance: float = Field(
-        1e-9, gt=0, description="allowed overlap in debug mode (R), on top of what "
+        1e-9,
+        gt=0,
+        description="allowed overlap in debug mode (R), on top of what "
         "round-off alone makes at the run's scales: 16 eps (X + V |t|), X the largest "
-        "coordinate, V the largest speed, t the time, eps = 2^-52 (docs: model, accuracy)"
+        "coordinate, V the largest speed, t the time, eps = 2^-52 (docs: model, accuracy)",
     )
     log_capacity: int = Field(65536, ge=1, description="collision-log buffer (records)")
     sort_interval: float = Field(
-        100.0, ge=0, description="collisions per particle between re-orderings of the "
+        100.0,
+        ge=0,
+        description="collisions per particle between re-orderings of the "
         "particles in memory by cell (Z-order; the first is at the start), so that "
         "neighbours stay side by side and a long run of a large system keeps its speed "
-        "(rows change; State.tag keeps each particle's id); 0: never"
+        "(rows change; State.tag keeps each particle's id); 0: never",
     )
     sort_min_particles: int = Field(
-        10_000, ge=0, description="re-order only systems of at least this many particles "
-        "(smaller ones fit in the caches and gain nothing)"
+        10_000,
+        ge=0,
+        description="re-order only systems of at least this many particles "
+        "(smaller ones fit in the caches and gain nothing)",
     )
 
 
@@ -297,16 +323,20 @@ class RunConfig(_Section):
     "accelerating, stopped")."""
 
     collisions: int | None = Field(
-        2_000_000, ge=1, description='collisions to simulate; "none": no collision limit '
-        "(then give run.time or measure.average_collisions)"
+        2_000_000,
+        ge=1,
+        description='collisions to simulate; "none": no collision limit '
+        "(then give run.time or measure.average_collisions)",
     )
     time: float | None = Field(None, gt=0, description="simulated time, sqrt(R/g)")
     max_velocity: float | None = Field(
-        1000.0, gt=0, description="stop the run (verdict \"accelerating, stopped\") once the "
+        1000.0,
+        gt=0,
+        description='stop the run (verdict "accelerating, stopped") once the '
         "disks' root-mean-square speed exceeds this: a flow that accelerates without bound "
         "has no steady state to measure (checked every 10^5 events, or 10 N, and every "
         "10 R/V of time); must exceed the config's velocity scale V and the start's "
-        "speeds; \"none\": no limit (sqrt(gR))"
+        'speeds; "none": no limit (sqrt(gR))',
     )
 
 
@@ -315,11 +345,12 @@ class MeasureConfig(_Section):
 
     strip_width: float = Field(0.25, gt=0, description="width of the depth strips (R)")
     sample_interval: Literal["auto"] | PositiveFloat = Field(
-        "auto", description="simulated time between profile samples (sqrt(R/g), > 0), or "
+        "auto",
+        description="simulated time between profile samples (sqrt(R/g), > 0), or "
         '"auto": one sample per max(100, N) collisions (at least 200 samples while '
         "averaging) at the collision rate of an unsampled probe of max(1000, 10 N) "
         "collisions and 1 sqrt(R/g) (at most a tenth of the averaging collisions), "
-        "re-measured when averaging starts"
+        "re-measured when averaging starts",
     )
     until_steady: bool = Field(
         True, description="average only after the steady-state detector ends the transient"
@@ -328,21 +359,28 @@ class MeasureConfig(_Section):
         None, ge=1, description="collisions to average over once steady (default: run.collisions)"
     )
     max_transient_collisions: int | None = Field(
-        None, ge=1, description="until_steady: give up waiting for the steady state after "
-        "this many collisions (default: 10 x the averaging collisions) and average anyway"
+        None,
+        ge=1,
+        description="until_steady: give up waiting for the steady state after "
+        "this many collisions (default: 10 x the averaging collisions) and average anyway",
     )
     max_transient_time: float | None = Field(
-        None, gt=0, description="until_steady: give up waiting after this simulated time "
-        "(sqrt(R/g)); default: no limit in time (10 x run.time if no collision limit)"
+        None,
+        gt=0,
+        description="until_steady: give up waiting after this simulated time "
+        "(sqrt(R/g)); default: no limit in time (10 x run.time if no collision limit)",
     )
     steady_tolerance: float = Field(
-        0.02, gt=0, description="a trend of the mean velocity or kinetic energy smaller than "
-        "this fraction of its value over the window counts as steady even if significant"
+        0.02,
+        gt=0,
+        description="a trend of the mean velocity or kinetic energy smaller than "
+        "this fraction of its value over the window counts as steady even if significant",
     )
     stress_kernel: Literal["disk", "line"] = Field(
-        "disk", description="how a collision's stress is shared among strips: 'disk' (mass "
+        "disk",
+        description="how a collision's stress is shared among strips: 'disk' (mass "
         "spread over each disk, as nu is: sigma_yy then equals the overburden of nu at every "
-        "height) or 'line' (its line of centres; kinetic part by centre)"
+        "height) or 'line' (its line of centres; kinetic part by centre)",
     )
 
 
@@ -365,12 +403,14 @@ class OutputConfig(_Section):
         None, gt=0, description="simulated time between checkpoints (sqrt(R/g)); omit for none"
     )
     trajectory_interval: float | None = Field(
-        None, gt=0, description="simulated time between trajectory frames (sqrt(R/g)); "
-        "omit for no trajectory"
+        None,
+        gt=0,
+        description="simulated time between trajectory frames (sqrt(R/g)); omit for no trajectory",
     )
     figures: bool = Field(
-        True, description="draw the per-run profile figures (PNG/SVG); a large sweep may "
-        "set false and plot later with granflow plot"
+        True,
+        description="draw the per-run profile figures (PNG/SVG); a large sweep may "
+        "set false and plot later with granflow plot",
     )
     trajectory_format: Literal["gsd", "xyz"] = Field(
         "gsd", description="gsd: HOOMD GSD (OVITO, freud); xyz: extended XYZ text"
@@ -411,8 +451,7 @@ class Config(_Section):
         r = self.particles.radius
         if s.length <= 2 * r:
             raise ValueError(
-                f"system.length = {s.length}: the period must be longer than a diameter "
-                f"({2 * r})"
+                f"system.length = {s.length}: the period must be longer than a diameter ({2 * r})"
             )
         periodic = s.kind in ("box", "shear")
         if periodic and s.height is not None and s.solid_fraction is not None:
@@ -422,8 +461,10 @@ class Config(_Section):
                 f"system.solid_fraction is for kind = 'box' or 'shear' (kind is {s.kind!r})"
             )
         if (s.kind == "shear") != (s.shear_rate is not None):
-            raise ValueError("system.shear_rate is required for kind = 'shear' and only "
-                             f"used there (kind is {s.kind!r}, shear_rate {s.shear_rate})")
+            raise ValueError(
+                "system.shear_rate is required for kind = 'shear' and only "
+                f"used there (kind is {s.kind!r}, shear_rate {s.shear_rate})"
+            )
         if s.kind == "couette":
             if s.height is None:
                 raise ValueError("system.height (the gap H) is required for a couette")
@@ -435,9 +476,11 @@ class Config(_Section):
             if s.kind != "couette":
                 raise ValueError(f"system.wall_speed is for kind = 'couette' (kind is {s.kind!r})")
             if self.walls.bottom.velocity != 0.0 or (
-                    self.walls.top is not None and self.walls.top.velocity != 0.0):
-                raise ValueError("give either system.wall_speed or walls.bottom/top.velocity, "
-                                 "not both")
+                self.walls.top is not None and self.walls.top.velocity != 0.0
+            ):
+                raise ValueError(
+                    "give either system.wall_speed or walls.bottom/top.velocity, not both"
+                )
         if s.kind != "couette" and self.walls.top is not None:
             raise ValueError(f"walls.top is for kind = 'couette' (kind is {s.kind!r})")
         self._check_unused()
@@ -477,10 +520,14 @@ class Config(_Section):
         given = {  # field -> its value, if given (None: not given)
             "system.height": s.height,
             "system.angle": s.angle if s.angle != _default(SystemConfig, "angle") else None,
-            "walls.bottom": (self.walls.bottom.model_dump()
-                             if self.walls.bottom != WallConfig() else None),
-            "engine.grid_update": (self.engine.grid_update if self.engine.grid_update
-                                   != _default(EngineConfig, "grid_update") else None),
+            "walls.bottom": (
+                self.walls.bottom.model_dump() if self.walls.bottom != WallConfig() else None
+            ),
+            "engine.grid_update": (
+                self.engine.grid_update
+                if self.engine.grid_update != _default(EngineConfig, "grid_update")
+                else None
+            ),
         }
         for name, value in given.items():
             if value is not None and name not in used:
@@ -527,8 +574,10 @@ class Config(_Section):
     def _velocity_scales(self) -> dict[str, float]:
         """What sets the velocity scale, by name (see :meth:`velocity_scale`)."""
         s, ini = self.system, self.initial
-        scales = {"sqrt(g R)": math.sqrt(s.g * self.particles.radius) if s.g > 0 else 0.0,
-                  "walls.bottom.velocity": abs(self.walls.bottom.velocity)}
+        scales = {
+            "sqrt(g R)": math.sqrt(s.g * self.particles.radius) if s.g > 0 else 0.0,
+            "walls.bottom.velocity": abs(self.walls.bottom.velocity),
+        }
         if self.walls.top is not None:
             scales["walls.top.velocity"] = abs(self.walls.top.velocity)
         if s.wall_speed is not None:
@@ -552,10 +601,14 @@ class Config(_Section):
             raise ValueError(
                 f"system.gravity = {s.gravity}: a chute is driven by gravity alone (its floor "
                 "is at rest and its top open), so without it the disks fly off the floor and "
-                "never come back, and the run never ends; allowed: > 0 (default 1)")
+                "never come back, and the run never ends; allowed: > 0 (default 1)"
+            )
         walls = s.kind in ("chute", "couette")
-        inelastic = (self.collisions.restitution < 1 or self.walls.bottom.restitution < 1
-                     or (self.walls.top is not None and self.walls.top.restitution < 1))
+        inelastic = (
+            self.collisions.restitution < 1
+            or self.walls.bottom.restitution < 1
+            or (self.walls.top is not None and self.walls.top.restitution < 1)
+        )
         if e.v_min == 0 and e.tc == 0 and walls and s.g > 0 and inelastic:
             raise ValueError(
                 f"engine.v_min = {e.v_min}: with gravity holding the disks on a wall (a "
@@ -563,7 +616,8 @@ class Config(_Section):
                 "guard is needed: a disk coming to rest on the floor bounces ever lower and "
                 "faster (inelastic collapse, then round-off chatter) and simulated time stops "
                 "advancing; allowed: > 0 (default 1e-3 sqrt(gR)); 0 only with the TC model "
-                "(engine.tc > 0) as the guard, or without gravity or walls")
+                "(engine.tc > 0) as the guard, or without gravity or walls"
+            )
         v = self.velocity_scale()
         if v > 0 and e.v_min > V_MIN_FRACTION * v:
             raise ValueError(
@@ -571,20 +625,28 @@ class Config(_Section):
                 f"than guard it: every collision slower than it separates at {e.v_min:g}, "
                 f"and the config's velocity scale is only {self._velocity_scale_text()}; "
                 f"allowed: 0 < v_min <= {V_MIN_FRACTION:g} x that = "
-                f"{V_MIN_FRACTION * v:.4g} (default 1e-3)")
+                f"{V_MIN_FRACTION * v:.4g} (default 1e-3)"
+            )
         mv = self.run.max_velocity
         ini = self.initial
-        u0 = ini.flow_velocity if ini.flow_velocity is not None else (
-            5.0 if s.kind == "chute" else 0.0)  # as granflow.initial starts it
+        u0 = (
+            ini.flow_velocity
+            if ini.flow_velocity is not None
+            else (5.0 if s.kind == "chute" else 0.0)
+        )  # as granflow.initial starts it
         start = abs(u0) + 2 * ini.velocity  # the start's speeds, a chute's included
         if mv is not None and mv <= max(v, start):
-            what = (f"{self._velocity_scale_text()}, its velocity scale" if v >= start else
-                    f"{start:.4g} sqrt(gR) at the start (|initial.flow_velocity| + 2 x "
-                    "initial.velocity)")
+            what = (
+                f"{self._velocity_scale_text()}, its velocity scale"
+                if v >= start
+                else f"{start:.4g} sqrt(gR) at the start (|initial.flow_velocity| + 2 x "
+                "initial.velocity)"
+            )
             raise ValueError(
                 f"run.max_velocity = {mv:g}: the config itself moves the disks at up to "
                 f"{what}, so the run would stop as 'accelerating' at once; allowed: more "
-                f"than {max(v, start):.4g}, or \"none\" for no limit")
+                f'than {max(v, start):.4g}, or "none" for no limit'
+            )
 
     # -- derived geometry -------------------------------------------------------------
     @property
@@ -773,11 +835,15 @@ def check_memory(config: Config, measure: bool = True) -> None:
     have = physical_memory()
     if have is None or need <= have:
         return
-    parts = [f"{config.n_particles:,d} disks ({ini_text(config)})",
-             f"{config.grid_cells():,d} grid cells"]
+    parts = [
+        f"{config.n_particles:,d} disks ({ini_text(config)})",
+        f"{config.grid_cells():,d} grid cells",
+    ]
     if measure:
-        parts.append(f"~{config.strips_estimate():,d} measurement strips of "
-                     f"measure.strip_width = {config.measure.strip_width:g} R")
+        parts.append(
+            f"~{config.strips_estimate():,d} measurement strips of "
+            f"measure.strip_width = {config.measure.strip_width:g} R"
+        )
     raise ConfigError(
         f"this system needs about {need / 1e9:.3g} GB of memory ({', '.join(parts)}), more "
         f"than this machine has ({have / 1e9:.3g} GB); use fewer disks, a smaller system or "

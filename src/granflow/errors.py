@@ -86,8 +86,9 @@ class RunInterrupted(KeyboardInterrupt):
     """SIGINT/SIGTERM stopped the run at a clean point (:func:`granflow.runner.execute`);
     the last checkpoint was written to :attr:`checkpoint` (None if checkpointing is off)."""
 
-    def __init__(self, signal_name: str, checkpoint: Path | None, time: float,
-                 collisions: int) -> None:
+    def __init__(
+        self, signal_name: str, checkpoint: Path | None, time: float, collisions: int
+    ) -> None:
         super().__init__(signal_name)
         self.signal_name = signal_name
         self.checkpoint = checkpoint
@@ -95,11 +96,15 @@ class RunInterrupted(KeyboardInterrupt):
         self.collisions = collisions
 
     def __str__(self) -> str:
-        msg = (f"interrupted by {self.signal_name} at t = {self.time:.6g} "
-               f"({self.collisions:,d} collisions)")
+        msg = (
+            f"interrupted by {self.signal_name} at t = {self.time:.6g} "
+            f"({self.collisions:,d} collisions)"
+        )
         if self.checkpoint is not None:
-            msg += (f"; checkpoint written to {self.checkpoint}; continue with "
-                    f"`granflow resume {self.checkpoint.parent}`")
+            msg += (
+                f"; checkpoint written to {self.checkpoint}; continue with "
+                f"`granflow resume {self.checkpoint.parent}`"
+            )
         return msg
 
 

@@ -5,8 +5,11 @@ import warnings
 
 from .measure import rheology as _moved
 
-warnings.warn("granflow.rheology moved to granflow.measure.rheology; import it from there",
-              DeprecationWarning, stacklevel=2)
+warnings.warn(
+    "granflow.rheology moved to granflow.measure.rheology; import it from there",
+    DeprecationWarning,
+    stacklevel=2,
+)
 
 
 def __getattr__(name: str):

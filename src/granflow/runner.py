@@ -119,10 +119,19 @@ class _Run:
         return min(1.0, max(f)) if f else p.fraction
 
 
-def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Iterable[Any],
-             measure: bool, checkpoint: bool | None, trajectory: float | None | bool,
-             resuming: bool, target_collisions: int | None,
-             target_time: float | None, check_space: bool = False) -> _Run:
+def _prepare(
+    sim: Simulation,
+    config: Config,
+    out: Path | None,
+    observers: Iterable[Any],
+    measure: bool,
+    checkpoint: bool | None,
+    trajectory: float | None | bool,
+    resuming: bool,
+    target_collisions: int | None,
+    target_time: float | None,
+    check_space: bool = False,
+) -> _Run:
     for obs in observers:
         sim.attach(obs)
     meas = _attach_measurements(sim, config) if measure else None
@@ -136,22 +145,30 @@ def _prepare(sim: Simulation, config: Config, out: Path | None, observers: Itera
         from .io.trajectory import GSDTrajectory, XYZTrajectory
 
         cls = GSDTrajectory if oc.trajectory_format == "gsd" else XYZTrajectory
-        traj = sim.attach(cls(out / rundir.trajectory_name(oc.trajectory_format), float(interval),
-                              append=resuming))
+        traj = sim.attach(
+            cls(
+                out / rundir.trajectory_name(oc.trajectory_format), float(interval), append=resuming
+            )
+        )
     ckpt = None
     if saving and out is not None:
-        ckpt = Checkpointer(out / CHECKPOINT_NAME, oc.checkpoint_time, oc.checkpoint_interval,
-                            target_collisions=target_collisions, target_time=target_time,
-                            measure=meas,
-                            runner={"measure": meas is not None,
-                                    "measure_driven": bool(meas is not None
-                                                           and hasattr(meas, "run"))})
+        ckpt = Checkpointer(
+            out / CHECKPOINT_NAME,
+            oc.checkpoint_time,
+            oc.checkpoint_interval,
+            target_collisions=target_collisions,
+            target_time=target_time,
+            measure=meas,
+            runner={
+                "measure": meas is not None,
+                "measure_driven": bool(meas is not None and hasattr(meas, "run")),
+            },
+        )
         sim.attach(ckpt)  # last: everything due at an instant has fired before a save
     return _Run(sim, config, out, meas, traj, ckpt, target_collisions, target_time)
 
 
-def _drive(r: _Run, progress: Callable[[Progress], None] | None,
-           sig: _Signals) -> dict[str, Any]:
+def _drive(r: _Run, progress: Callable[[Progress], None] | None, sig: _Signals) -> dict[str, Any]:
     sim = r.sim
     driven = r.meas is not None and hasattr(r.meas, "run")
 
@@ -210,9 +227,18 @@ def _drive(r: _Run, progress: Callable[[Progress], None] | None,
 def _writing(sim: Simulation, out: Path | None) -> Progress:
     """The progress report of the files' phase, after the simulation."""
     what = f"writing the summary and files to {out}/" if out is not None else "summarizing"
-    return Progress(sim.state.time, sim.collisions, sim.counters["events"], 1.0, 0.0,
-                    sim.wall_seconds, phase="writing", phase_fraction=None, detail=what,
-                    compile_seconds=sim.compile_seconds)
+    return Progress(
+        sim.state.time,
+        sim.collisions,
+        sim.counters["events"],
+        1.0,
+        0.0,
+        sim.wall_seconds,
+        phase="writing",
+        phase_fraction=None,
+        detail=what,
+        compile_seconds=sim.compile_seconds,
+    )
 
 
 def _check_space(out: Path, checkpoint_bytes: int) -> None:
@@ -225,16 +251,25 @@ def _check_space(out: Path, checkpoint_bytes: int) -> None:
     except OSError:  # pragma: no cover
         return
     if free < need:
-        raise OSError(f"output directory {str(out)!r}: only {free:,d} bytes free, a run "
-                      f"needs at least {need:,d}")
+        raise OSError(
+            f"output directory {str(out)!r}: only {free:,d} bytes free, a run "
+            f"needs at least {need:,d}"
+        )
 
 
 # --------------------------------------------------------------------------- entry points
-def execute(config: Config, out_dir: str | Path | None = None,
-            progress: Callable[[Progress], None] | None = None,
-            observers: Iterable[Any] = (), measure: bool = True, *,
-            checkpoint: bool | None = None, trajectory: float | None = None,
-            handle_signals: bool = True, overwrite: bool = False) -> dict[str, Any]:
+def execute(
+    config: Config,
+    out_dir: str | Path | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    observers: Iterable[Any] = (),
+    measure: bool = True,
+    *,
+    checkpoint: bool | None = None,
+    trajectory: float | None = None,
+    handle_signals: bool = True,
+    overwrite: bool = False,
+) -> dict[str, Any]:
     """Simulate ``config`` for ``config.run`` and write ``config.toml`` (the resolved
     config), ``status.json``, ``summary.json``, the measurement files, checkpoints and the
     trajectory to ``out_dir`` (if given).
@@ -256,19 +291,24 @@ def execute(config: Config, out_dir: str | Path | None = None,
     the measurement's included) before any work starts. Returns the summary."""
     check_memory(config, measure)  # before any work: a system the machine cannot hold
     if not measure and config.run.collisions is None and config.run.time is None:
-        raise ConfigError('run.collisions = "none" and no run.time: without the measurement '
-                          "(measure=False) measure.average_collisions does not end the run, "
-                          "so it would never end; give run.collisions or run.time")
+        raise ConfigError(
+            'run.collisions = "none" and no run.time: without the measurement '
+            "(measure=False) measure.average_collisions does not end the run, "
+            "so it would never end; give run.collisions or run.time"
+        )
     with _Signals(handle_signals) as sig:
         if out_dir is None:
-            return _execute(config, None, progress, observers, measure, checkpoint,
-                            trajectory, sig, None)
-        return _execute_into(config, out_dir, progress, observers, measure, checkpoint,
-                             trajectory, sig, overwrite)
+            return _execute(
+                config, None, progress, observers, measure, checkpoint, trajectory, sig, None
+            )
+        return _execute_into(
+            config, out_dir, progress, observers, measure, checkpoint, trajectory, sig, overwrite
+        )
 
 
-def _execute_into(config, out_dir, progress, observers, measure, checkpoint, trajectory,
-                  sig, overwrite) -> dict[str, Any]:
+def _execute_into(
+    config, out_dir, progress, observers, measure, checkpoint, trajectory, sig, overwrite
+) -> dict[str, Any]:
     out = check_writable(out_dir)
     with rundir.RunLock(out, "run"):
         found = rundir.holds_run(out)
@@ -278,10 +318,20 @@ def _execute_into(config, out_dir, progress, observers, measure, checkpoint, tra
             raise rundir.RunDirError(rundir.refusal(out, found))
         if found:
             rundir.clear_run(out)
-        with rundir.RunRecord(out, "run", checkpoint_info=checkpoint_info,
-                               config_hash=config.trajectory_hash()) as rec:
-            return _execute(config, out, rec.progress(progress), observers, measure,
-                            checkpoint, trajectory, sig, rec)
+        with rundir.RunRecord(
+            out, "run", checkpoint_info=checkpoint_info, config_hash=config.trajectory_hash()
+        ) as rec:
+            return _execute(
+                config,
+                out,
+                rec.progress(progress),
+                observers,
+                measure,
+                checkpoint,
+                trajectory,
+                sig,
+                rec,
+            )
 
 
 def _same_config(path: Path, config: Config) -> bool:
@@ -292,8 +342,17 @@ def _same_config(path: Path, config: Config) -> bool:
         return False
 
 
-def _execute(config: Config, out: Path | None, progress, observers, measure, checkpoint,
-             trajectory, sig: _Signals, rec: rundir.RunRecord | None) -> dict[str, Any]:
+def _execute(
+    config: Config,
+    out: Path | None,
+    progress,
+    observers,
+    measure,
+    checkpoint,
+    trajectory,
+    sig: _Signals,
+    rec: rundir.RunRecord | None,
+) -> dict[str, Any]:
     if rec is not None:
         rec.begin()
     sim = Simulation(config)
@@ -302,8 +361,19 @@ def _execute(config: Config, out: Path | None, progress, observers, measure, che
     rc = config.run
     tc = None if rc.collisions is None else sim.collisions + rc.collisions
     tt = None if rc.time is None else sim.state.time + rc.time
-    r = _prepare(sim, config, out, observers, measure, checkpoint, trajectory, False, tc, tt,
-                 check_space=True)
+    r = _prepare(
+        sim,
+        config,
+        out,
+        observers,
+        measure,
+        checkpoint,
+        trajectory,
+        False,
+        tc,
+        tt,
+        check_space=True,
+    )
     if out is not None:
         write_text_atomic(out / rundir.CONFIG, config.to_toml())
     if rec is not None:
@@ -314,10 +384,17 @@ def _execute(config: Config, out: Path | None, progress, observers, measure, che
     return summary
 
 
-def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = None, *,
-           config: Config | None = None, force: bool = False, observers: Iterable[Any] = (),
-           measure: bool | None = None, trajectory: float | None = None,
-           handle_signals: bool = True) -> dict[str, Any]:
+def resume(
+    out_dir: str | Path,
+    progress: Callable[[Progress], None] | None = None,
+    *,
+    config: Config | None = None,
+    force: bool = False,
+    observers: Iterable[Any] = (),
+    measure: bool | None = None,
+    trajectory: float | None = None,
+    handle_signals: bool = True,
+) -> dict[str, Any]:
     """Continue the run in ``out_dir`` from its ``checkpoint.h5`` toward the goal stored
     there, writing the same files :func:`execute` writes. Returns the summary (that of
     ``summary.json`` if the run had already finished).
@@ -333,12 +410,14 @@ def resume(out_dir: str | Path, progress: Callable[[Progress], None] | None = No
     :class:`~granflow.io.rundir.RunDirError` if another process is running into
     ``out_dir``. Ends like :func:`execute` (``status.json``, ``error.txt``)."""
     with _Signals(handle_signals) as sig:
-        return _resume_into(Path(out_dir), progress, config, force, observers, measure,
-                            trajectory, sig)
+        return _resume_into(
+            Path(out_dir), progress, config, force, observers, measure, trajectory, sig
+        )
 
 
-def _resume_into(out: Path, progress, config, force, observers, measure, trajectory,
-                 sig: _Signals) -> dict[str, Any]:
+def _resume_into(
+    out: Path, progress, config, force, observers, measure, trajectory, sig: _Signals
+) -> dict[str, Any]:
     if not out.is_dir():
         raise CheckpointError(f"{out}: no such run directory")
     check_writable(out)
@@ -354,11 +433,22 @@ def _resume_into(out: Path, progress, config, force, observers, measure, traject
                 import json
 
                 return json.loads(sp.read_text())
-        with rundir.RunRecord(out, "resume", checkpoint_info=checkpoint_info,
-                               config_hash=cfg.trajectory_hash()) as rec:
-            return _resume(out, ck, cfg, same and own in (None, cfg.trajectory_hash()), force,
-                           rec.progress(progress), observers, measure, trajectory, sig,
-                           rec)
+        with rundir.RunRecord(
+            out, "resume", checkpoint_info=checkpoint_info, config_hash=cfg.trajectory_hash()
+        ) as rec:
+            return _resume(
+                out,
+                ck,
+                cfg,
+                same and own in (None, cfg.trajectory_hash()),
+                force,
+                rec.progress(progress),
+                observers,
+                measure,
+                trajectory,
+                sig,
+                rec,
+            )
 
 
 def _own_config(out: Path, ck, force: bool) -> str | None:
@@ -372,9 +462,11 @@ def _own_config(out: Path, ck, force: bool) -> str | None:
     except (ConfigError, OSError) as err:
         if force:
             return ""
-        raise CheckpointError(f"{p}: cannot read the run's config to check the checkpoint "
-                              f"against it ({err}); --force resumes the checkpoint's own "
-                              "config and replaces this file") from None
+        raise CheckpointError(
+            f"{p}: cannot read the run's config to check the checkpoint "
+            f"against it ({err}); --force resumes the checkpoint's own "
+            "config and replaces this file"
+        ) from None
     if h != ck.config_hash and not force:
         raise CheckpointError(
             f"{ck.path} does not belong to the run in {out}/: it was written by another "
@@ -382,29 +474,56 @@ def _own_config(out: Path, ck, force: bool) -> str | None:
             f"{h[:12]}), and resuming it would replace this run's files with another run's. "
             f"Move it away (and start this run again with `granflow run {p} --out {out} "
             f"--overwrite`), or --force to continue the checkpoint's run, whose config then "
-            f"replaces {rundir.CONFIG}")
+            f"replaces {rundir.CONFIG}"
+        )
     return h
 
 
-def _resume(out: Path, ck, cfg: Config, same: bool, force: bool, progress, observers,
-            measure, trajectory, sig: _Signals, rec: rundir.RunRecord) -> dict[str, Any]:
+def _resume(
+    out: Path,
+    ck,
+    cfg: Config,
+    same: bool,
+    force: bool,
+    progress,
+    observers,
+    measure,
+    trajectory,
+    sig: _Signals,
+    rec: rundir.RunRecord,
+) -> dict[str, Any]:
     sim = ck.simulation(cfg, force=force)
     rec.sim = sim
     # the checkpoint holds all there is to save (the measurement's accumulators too)
     _check_space(out, max(_file_size(ck.path), checkpoint_size(sim)))
     if measure is None:
         measure = bool(ck.runner.get("measure", True))
-    r = _prepare(sim, cfg, out, observers, measure, None, trajectory, True,
-                 ck.target_collisions, ck.target_time)
+    r = _prepare(
+        sim,
+        cfg,
+        out,
+        observers,
+        measure,
+        None,
+        trajectory,
+        True,
+        ck.target_collisions,
+        ck.target_time,
+    )
     rec.meas = r.meas
-    if r.meas is not None and hasattr(r.meas, "run") and not hasattr(r.meas, "load_state_dict") \
-            and not force:
+    if (
+        r.meas is not None
+        and hasattr(r.meas, "run")
+        and not hasattr(r.meas, "load_state_dict")
+        and not force
+    ):
         if r.traj is not None:
             r.traj.close()
         raise CheckpointError(
             f"{ck.path}: the measurement object ({type(r.meas).__qualname__}) cannot restore "
             "its accumulators (no load_state_dict), so resuming would not reproduce the "
-            "uninterrupted run's profiles; use --force to continue with fresh measurements")
+            "uninterrupted run's profiles; use --force to continue with fresh measurements"
+        )
     rec.begin()
     (out / rundir.ERROR).unlink(missing_ok=True)
     if not same:

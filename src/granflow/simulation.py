@@ -103,8 +103,6 @@ def compile_seconds() -> float:
     return _COMPILE_CLOCK.now()
 
 
-
-
 class Observer:
     """What can be attached to a run (``sim.attach(obs, trigger)``). Subclassing it is
     optional (any object with ``fire`` works); it declares the whole protocol, each method
@@ -153,8 +151,7 @@ def observer_method(observer: Any, name: str) -> Callable[..., Any] | None:
     fn = getattr(observer, name, None)
     if fn is None or not callable(fn):
         return None
-    if isinstance(observer, Observer) and getattr(type(observer), name) is getattr(
-            Observer, name):
+    if isinstance(observer, Observer) and getattr(type(observer), name) is getattr(Observer, name):
         return None
     return fn
 
@@ -217,12 +214,27 @@ class Simulation:
         self.state.box = (self.boundary.lx, self.config.box_size[1])
         self._check_state()
         e = self.config.engine
-        gf, gi, walls = self.boundary.compile(float(self.state.radius.max()), e.cell_size, e.tc,
-                                              e.overlap_tolerance, e.debug, e.v_min,
-                                              e.grid_update)
+        gf, gi, walls = self.boundary.compile(
+            float(self.state.radius.max()),
+            e.cell_size,
+            e.tc,
+            e.overlap_tolerance,
+            e.debug,
+            e.v_min,
+            e.grid_update,
+        )
         c = self.config.collisions
-        pair = np.array([[[c.restitution, c.tangential_restitution,
-                           math.inf if c.friction is None else c.friction]]])
+        pair = np.array(
+            [
+                [
+                    [
+                        c.restitution,
+                        c.tangential_restitution,
+                        math.inf if c.friction is None else c.friction,
+                    ]
+                ]
+            ]
+        )
         self.engine = core.EngineArrays.allocate(self.state.n, gf, gi, walls, pair)
         core.place(self.state, self.engine)
         core.initialize(self.state, self.engine)
@@ -238,8 +250,11 @@ class Simulation:
                 )
         self._log = np.zeros((0, L.N_LOG))
         n = self.state.n
-        self._sort_every = (max(1, round(e.sort_interval * n))
-                            if e.sort_interval > 0 and n >= e.sort_min_particles else 0)
+        self._sort_every = (
+            max(1, round(e.sort_interval * n))
+            if e.sort_interval > 0 and n >= e.sort_min_particles
+            else 0
+        )
         self._attached: list[_Attached] = []
         self.wall_seconds = 0.0
         self._jam_mark = (0, 0)  # (collisions, floored collisions) at the window start
@@ -326,9 +341,14 @@ class Simulation:
         c = self.engine.counters
         return int(c[L.C_PAIR] + c[L.C_WALL])
 
-    def run(self, collisions: int | None = None, time: float | None = None,
-            progress: Callable[[Progress], None] | None = None,
-            progress_interval: float = 1.0, chunk_events: int = 1_000_000) -> None:
+    def run(
+        self,
+        collisions: int | None = None,
+        time: float | None = None,
+        progress: Callable[[Progress], None] | None = None,
+        progress_interval: float = 1.0,
+        chunk_events: int = 1_000_000,
+    ) -> None:
         """Advance by ``collisions`` collisions and/or ``time`` of simulated time, whichever
         ends first.
 
@@ -370,8 +390,7 @@ class Simulation:
         comp0 = compile_seconds()
         ev0 = int(eng.counters[L.C_EVENTS])
         last_report = wall0
-        if (self._sort_every and eng.counters[L.C_EVENTS] == 0
-                and eng.counters[L.C_STALE] == 0):
+        if self._sort_every and eng.counters[L.C_EVENTS] == 0 and eng.counters[L.C_STALE] == 0:
             self._reorder()  # the re-ordering at count 0, before anything has happened
         while st.time < t_end and self.collisions < c_end:
             t_stop = min([t_end, self._runaway_due()] + [a.next_time for a in self._attached])
@@ -379,8 +398,7 @@ class Simulation:
             c_stop = min([c_end, c_sort] + [a.next_count for a in self._attached])
             t_before = st.time
             ev_before = int(eng.counters[L.C_EVENTS])
-            code = core.advance(st, eng, self._log, t_stop, c_stop - self.collisions,
-                                chunk_events)
+            code = core.advance(st, eng, self._log, t_stop, c_stop - self.collisions, chunk_events)
             self._drain_log()
             if self.collisions >= c_sort:  # before the observers: they see the new order
                 self._reorder()
@@ -392,13 +410,17 @@ class Simulation:
                     f"{tol:g} R + {self.overlap_allowed() - tol:.3e} R of round-off at the "
                     "run's scales (see Simulation.overlap_allowed)"
                 )
-            if code == L.STOP_STALLED or (code == L.STOP_EVENTS and st.time == t_before
-                              and eng.counters[L.C_EVENTS] > ev_before):
+            if code == L.STOP_STALLED or (
+                code == L.STOP_EVENTS
+                and st.time == t_before
+                and eng.counters[L.C_EVENTS] > ev_before
+            ):
                 raise SimulationError(
                     f"simulated time stopped advancing at t = {st.time:.17g} "
                     f"(inelastic collapse); raise engine.v_min (now "
                     f"{self.config.engine.v_min:g}) or engine.tc (now "
-                    f"{self.config.engine.tc:g})", verdict="stalled"
+                    f"{self.config.engine.tc:g})",
+                    verdict="stalled",
                 )
             self._check_jam()
             self._watch()
@@ -418,8 +440,7 @@ class Simulation:
         self._loop_done[0] += self.collisions - c0
         self._loop_done[1] += int(eng.counters[L.C_EVENTS]) - ev0
         if progress is not None:
-            progress(self._progress(wall0, _time.perf_counter(), c0, c_end, t_end, time,
-                                    comp0))
+            progress(self._progress(wall0, _time.perf_counter(), c0, c_end, t_end, time, comp0))
 
     def _check_jam(self) -> None:
         """Raise if almost every collision of the last ``engine.jam_window`` was one the
@@ -448,8 +469,9 @@ class Simulation:
         d = 2 * float(self.state.radius.max())
         lx = self.boundary.lx
         k = lx / d
-        knob = ("(To simulate the resting state anyway, engine.jam_fraction = 1 turns this "
-                "check off.)")
+        knob = (
+            "(To simulate the resting state anyway, engine.jam_fraction = 1 turns this check off.)"
+        )
         ring = abs(k - round(k)) < 0.05
         if s.kind == "chute":
             near = round(2 * k) / 2
@@ -458,22 +480,30 @@ class Simulation:
                 f"Here system.length = {lx:g} R holds {k:.3g} diameters, a whole number: the "
                 "bottom row can crystallize into a ring of touching disks spanning the "
                 f"period, which locks the flow; a period that is not a whole number of "
-                f"diameters (system.length = {other:g}, say) cannot lock." if ring else
-                f"A crystal formed on the floor (system.length = {lx:g} R, {k:.3g} "
-                "diameters)."
+                f"diameters (system.length = {other:g}, say) cannot lock."
+                if ring
+                else f"A crystal formed on the floor (system.length = {lx:g} R, {k:.3g} diameters)."
             )
-            return (f"{period} The flow may also be too slow to "
-                    f"sustain itself at system.angle = {s.angle:g} deg: a steeper angle, "
-                    "more elastic disks or floor (collisions.restitution, "
-                    "walls.bottom.restitution) or a start with a mean flow "
-                    f"(initial.flow_velocity) keeps it going. {knob}")
-        cause = (f"system.length = {lx:g} R holds {k:.3g} diameters, a whole number, so a row "
-                 "of touching disks can span the period; a length that is not a whole number "
-                 "of diameters cannot lock. " if ring else "")
-        return (f"{cause}The disks lose their energy faster than the driving gives it back: "
-                "more elastic disks (collisions.restitution), more driving (a faster "
-                "system.wall_speed or shear_rate) or a lower solid fraction keeps them "
-                f"moving. {knob}")
+            return (
+                f"{period} The flow may also be too slow to "
+                f"sustain itself at system.angle = {s.angle:g} deg: a steeper angle, "
+                "more elastic disks or floor (collisions.restitution, "
+                "walls.bottom.restitution) or a start with a mean flow "
+                f"(initial.flow_velocity) keeps it going. {knob}"
+            )
+        cause = (
+            f"system.length = {lx:g} R holds {k:.3g} diameters, a whole number, so a row "
+            "of touching disks can span the period; a length that is not a whole number "
+            "of diameters cannot lock. "
+            if ring
+            else ""
+        )
+        return (
+            f"{cause}The disks lose their energy faster than the driving gives it back: "
+            "more elastic disks (collisions.restitution), more driving (a faster "
+            "system.wall_speed or shear_rate) or a lower solid fraction keeps them "
+            f"moving. {knob}"
+        )
 
     def _watch(self) -> None:
         """The watchdog, between chunks of the compiled loop, once a window of at least
@@ -503,15 +533,19 @@ class Simulation:
         floor = max(STALL_FRACTION * ref_tau, STALL_TIME_SCALE * scale)
         if tau < floor:
             e = self.config.engine
-            ref = (f"{tau / ref_tau:.3g} of the {ref_tau:.3g} an earlier window had"
-                   if ref_tau > 0 and STALL_FRACTION * ref_tau >= floor
-                   else f"{tau / scale:.3g} of the config's time scale R/V = {scale:.3g}")
+            ref = (
+                f"{tau / ref_tau:.3g} of the {ref_tau:.3g} an earlier window had"
+                if ref_tau > 0 and STALL_FRACTION * ref_tau >= floor
+                else f"{tau / scale:.3g} of the config's time scale R/V = {scale:.3g}"
+            )
             raise SimulationError(
                 f"simulated time stopped advancing at t = {t:.17g}: the last {done:,d} events "
                 f"moved it by {t - t0:.3g} sqrt(R/g), {tau:.3g} per event per disk, {ref} "
                 f"(disks chattering in contact: inelastic collapse, which the velocity floor "
                 f"engine.v_min = {e.v_min:g} is too small to stop); raise engine.v_min "
-                f"(default 1e-3) or engine.tc (now {e.tc:g})", verdict="stalled")
+                f"(default 1e-3) or engine.tc (now {e.tc:g})",
+                verdict="stalled",
+            )
         self._tau_ref = max(self._tau_ref, tau)
         self._check_runaway()
 
@@ -535,16 +569,20 @@ class Simulation:
         rms = math.sqrt(float(np.mean(np.sum(vel * vel, axis=1))))
         u = float(np.mean(vel[:, 0]))
         where = f"at t = {st.time:.6g} ({self.collisions:,d} collisions)"
-        steep = ("a steeper chute than its dissipation can hold: lower system.angle (now "
-                 f"{s.angle:g}) or collisions.restitution (now {cfg.collisions.restitution:g})"
-                 if s.kind == "chute" else "energy pumped in without bound")
+        steep = (
+            "a steeper chute than its dissipation can hold: lower system.angle (now "
+            f"{s.angle:g}) or collisions.restitution (now {cfg.collisions.restitution:g})"
+            if s.kind == "chute"
+            else "energy pumped in without bound"
+        )
         if mv is not None and rms > mv:
             raise RunawayFlow(
                 f"accelerating, stopped {where}: the disks' root-mean-square speed is "
                 f"{rms:.4g} sqrt(gR) (mean u {u:.4g}), over run.max_velocity = {mv:g}. The "
                 f"flow accelerates without bound ({steep}) and has no steady state to "
-                "measure; raise run.max_velocity (or \"none\") to let it run on",
-                verdict="accelerating, stopped")
+                'measure; raise run.max_velocity (or "none") to let it run on',
+                verdict="accelerating, stopped",
+            )
         if s.kind == "chute":
             r = st.radius
             depth = max(float(np.sum(np.pi * r * r)) / self.boundary.lx, 2 * float(r.max()))
@@ -556,7 +594,8 @@ class Simulation:
                     f"a solid fraction of 1), root-mean-square speed {rms:.4g} sqrt(gR): "
                     f"gravity no longer holds the bed ({steep}, or engine.v_min = "
                     f"{cfg.engine.v_min:g} pumping energy in); no steady state to measure",
-                    verdict="runaway gas, stopped")
+                    verdict="runaway gas, stopped",
+                )
 
     def _progress(self, wall0, now, c0, c_end, t_end, time, comp0) -> Progress:
         done_c = self.collisions - c0
@@ -565,9 +604,15 @@ class Simulation:
         el = max(now - wall0, 1e-12)
         comp = compile_seconds()
         loop = max(el - (comp - comp0), 1e-9)  # the rate of the loop, not of the compiler
-        return Progress(self.state.time, self.collisions, int(self.engine.counters[L.C_EVENTS]),
-                        min(1.0, max(frac_c, frac_t)), done_c / loop, el,
-                        compile_seconds=self.compile_seconds + comp - comp0)
+        return Progress(
+            self.state.time,
+            self.collisions,
+            int(self.engine.counters[L.C_EVENTS]),
+            min(1.0, max(frac_c, frac_t)),
+            done_c / loop,
+            el,
+            compile_seconds=self.compile_seconds + comp - comp0,
+        )
 
     def _drain_log(self) -> None:
         k = int(self.engine.counters[L.C_LOG])
@@ -612,8 +657,9 @@ class Simulation:
         coordinate and V the largest speed of any disk, t the time
         (:func:`granflow.engine.loop.roundoff_allowance`): a prediction's round-off
         grows with the coordinates and with the speed times the time."""
-        return self.config.engine.overlap_tolerance + core.roundoff_allowance(self.state,
-                                                                              self.engine)
+        return self.config.engine.overlap_tolerance + core.roundoff_allowance(
+            self.state, self.engine
+        )
 
     def summary(self) -> dict[str, Any]:
         """Whole-run scalars for ``summary.json``."""
@@ -641,8 +687,11 @@ class Simulation:
         st = self.state
         if st.n == 0:
             raise ValueError("state: no particles")
-        if not (np.all(np.isfinite(st.pos)) and np.all(np.isfinite(st.vel))
-                and np.all(np.isfinite(st.spin))):
+        if not (
+            np.all(np.isfinite(st.pos))
+            and np.all(np.isfinite(st.vel))
+            and np.all(np.isfinite(st.spin))
+        ):
             raise ValueError("state: positions, velocities and spins must be finite")
         lx, _ = self.boundary.lx, self.boundary.ly
         st.pos[:, 0] %= lx
@@ -698,8 +747,12 @@ def _exact_span(t0: float, t1: float) -> float:
     return below if below > 0.0 else math.nextafter(0.0, 1.0)
 
 
-def run_to(sim: Simulation, collisions: int | None = None, time: float | None = None,
-           progress: Callable[[Progress], None] | None = None) -> None:
+def run_to(
+    sim: Simulation,
+    collisions: int | None = None,
+    time: float | None = None,
+    progress: Callable[[Progress], None] | None = None,
+) -> None:
     """Run ``sim`` until ``collisions`` collisions and/or simulated ``time`` in total
     (absolute targets, whichever comes first; no-op if already there). Unlike relative
     ``sim.run(...)`` calls this ends at exactly the same instant however often the run was

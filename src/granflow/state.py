@@ -131,8 +131,10 @@ class State:
     def kinetic_energy(self) -> tuple[float, float]:
         """``(translational, rotational)`` kinetic energy at :attr:`time`, in m g R."""
         v = self.velocities
-        return (0.5 * float(np.sum(self.mass * np.sum(v * v, axis=1))),
-                0.5 * float(np.sum(self.inertia * self.spin**2)))
+        return (
+            0.5 * float(np.sum(self.mass * np.sum(v * v, axis=1))),
+            0.5 * float(np.sum(self.inertia * self.spin**2)),
+        )
 
     def potential_energy(self) -> float:
         """Gravitational potential energy ``-sum m g.r`` (unwrapped), in m g R."""
@@ -145,7 +147,18 @@ class State:
         return (self.mass[:, None] * self.velocities).sum(axis=0)
 
     def copy(self) -> State:
-        return State(self.pos.copy(), self.vel.copy(), self.spin.copy(), self.radius.copy(),
-                     self.mass.copy(), self.inertia.copy(), self.box, self.gravity,
-                     self.species.copy(), self.tref.copy(), self.wrap.copy(), self.clock.copy(),
-                     self.tag.copy())
+        return State(
+            self.pos.copy(),
+            self.vel.copy(),
+            self.spin.copy(),
+            self.radius.copy(),
+            self.mass.copy(),
+            self.inertia.copy(),
+            self.box,
+            self.gravity,
+            self.species.copy(),
+            self.tref.copy(),
+            self.wrap.copy(),
+            self.clock.copy(),
+            self.tag.copy(),
+        )

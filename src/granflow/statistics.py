@@ -5,8 +5,11 @@ import warnings
 
 from .measure import statistics as _moved
 
-warnings.warn("granflow.statistics moved to granflow.measure.statistics; import it from there",
-              DeprecationWarning, stacklevel=2)
+warnings.warn(
+    "granflow.statistics moved to granflow.measure.statistics; import it from there",
+    DeprecationWarning,
+    stacklevel=2,
+)
 
 
 def __getattr__(name: str):

@@ -39,8 +39,18 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["NEVER", "After", "And", "Before", "Condition", "EveryCollisions", "Not", "Or",
-           "Periodic", "Trigger"]
+__all__ = [
+    "NEVER",
+    "After",
+    "And",
+    "Before",
+    "Condition",
+    "EveryCollisions",
+    "Not",
+    "Or",
+    "Periodic",
+    "Trigger",
+]
 
 #: ``next_count`` of a trigger that never fires on a collision count.
 NEVER = 2**62
@@ -121,8 +131,10 @@ def _check(parts: tuple[Any, ...], who: str) -> None:
         raise ValueError(f"{who}(): give at least one trigger")
     bad = [p for p in parts if not isinstance(p, Trigger)]
     if bad:
-        raise TypeError(f"{who}: {bad[0]!r} is not a trigger (Periodic, EveryCollisions, "
-                        "Or, And, Before, After, Not, or a subclass of Trigger)")
+        raise TypeError(
+            f"{who}: {bad[0]!r} is not a trigger (Periodic, EveryCollisions, "
+            "Or, And, Before, After, Not, or a subclass of Trigger)"
+        )
 
 
 class Or(Trigger):
@@ -135,7 +147,8 @@ class Or(Trigger):
             raise TypeError(
                 f"Or: {cond[0]!r} is a condition (or an And with one), which has no instants "
                 "of its own; Or combines schedules. Write And(Or(schedules...), condition) to "
-                "fire at the schedules' instants where the condition holds")
+                "fire at the schedules' instants where the condition holds"
+            )
         self.parts = parts
 
     def next_time(self, t: float) -> float:
@@ -166,7 +179,8 @@ class And(Trigger):
                 f"And: needs exactly one schedule (Periodic, EveryCollisions, Or, ...) and "
                 f"conditions (Before, After, Not, ...); got {len(sched)} schedules in "
                 f"{parts!r}. Two schedules almost never share an instant: for the instants "
-                "of either, use Or")
+                "of either, use Or"
+            )
         self.schedule = sched[0]
         self.conditions = tuple(p for p in parts if p is not self.schedule)
         self.parts = parts
@@ -199,8 +213,9 @@ class Before(Condition):
     collisions: int | None = None
 
     def __call__(self, sim: Any) -> bool:
-        return ((self.time is None or sim.state.time < self.time)
-                and (self.collisions is None or sim.collisions < self.collisions))
+        return (self.time is None or sim.state.time < self.time) and (
+            self.collisions is None or sim.collisions < self.collisions
+        )
 
 
 @dataclass(frozen=True)
@@ -212,8 +227,9 @@ class After(Condition):
     collisions: int | None = None
 
     def __call__(self, sim: Any) -> bool:
-        return ((self.time is None or sim.state.time >= self.time)
-                and (self.collisions is None or sim.collisions >= self.collisions))
+        return (self.time is None or sim.state.time >= self.time) and (
+            self.collisions is None or sim.collisions >= self.collisions
+        )
 
 
 class Not(Condition):
@@ -224,7 +240,8 @@ class Not(Condition):
             raise TypeError(
                 f"Not: {cond!r} is a schedule; the instants it does not name are every other "
                 "instant, at which nothing can fire. Not takes a condition (Before, After, "
-                "...), e.g. And(Periodic(1.0), Not(Before(time=10.0)))")
+                "...), e.g. And(Periodic(1.0), Not(Before(time=10.0)))"
+            )
         self.cond = cond
 
     def __call__(self, sim: Any) -> bool:

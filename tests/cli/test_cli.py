@@ -59,8 +59,20 @@ def test_snapshot_png_and_svg(run_dir, tmp_path):
     png = (tmp_path / "snap.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (tmp_path / "snap.svg").read_bytes()[:500]
-    r = _invoke("snapshot", run_dir, "-c", "spin", "--source", "trajectory", "--frame", 0,
-                "-o", tmp_path / "first.png", "--dpi", 50)
+    r = _invoke(
+        "snapshot",
+        run_dir,
+        "-c",
+        "spin",
+        "--source",
+        "trajectory",
+        "--frame",
+        0,
+        "-o",
+        tmp_path / "first.png",
+        "--dpi",
+        50,
+    )
     assert r.exit_code == 0, r.output
     assert (tmp_path / "first.png").exists() and not (tmp_path / "first.svg").exists()
     r = _invoke("snapshot", run_dir, "-c", "colour")
@@ -89,8 +101,14 @@ def test_movie_gif(run_dir, tmp_path):
 def test_movie_mp4(run_dir, tmp_path):
     if ffmpeg_executable() is None:
         pytest.skip("no ffmpeg")
-    out = render_movie(run_dir / "trajectory.gsd", tmp_path / "m.mp4", color_by="spin",
-                       stride=2, max_frames=3, dpi=40)
+    out = render_movie(
+        run_dir / "trajectory.gsd",
+        tmp_path / "m.mp4",
+        color_by="spin",
+        stride=2,
+        max_frames=3,
+        dpi=40,
+    )
     import imageio_ffmpeg
 
     nframes, _ = imageio_ffmpeg.count_frames_and_secs(str(out))

@@ -11,8 +11,15 @@ from typer.testing import CliRunner
 from granflow import Config
 from granflow.cli import app
 
-SUMMARY_KEYS = ("collisions", "wall_collisions", "events", "time", "wall_seconds",
-                "collisions_per_second", "seed")
+SUMMARY_KEYS = (
+    "collisions",
+    "wall_collisions",
+    "events",
+    "time",
+    "wall_seconds",
+    "collisions_per_second",
+    "seed",
+)
 
 
 def cli(*args: str):
@@ -47,8 +54,11 @@ def test_cli_run_writes_config_and_summary(tmp_path):
 def test_cli_run_with_a_config_file_and_seed(tmp_path):
     src = tmp_path / "case.toml"
     # (sample often: a short run may not last one default sample interval)
-    src.write_text(Config(system={"angle": 20.0}, initial={"rows": 5},
-                          measure={"sample_interval": 0.001}).to_toml())
+    src.write_text(
+        Config(
+            system={"angle": 20.0}, initial={"rows": 5}, measure={"sample_interval": 0.001}
+        ).to_toml()
+    )
     out = tmp_path / "out"
     res = cli("run", str(src), "--collisions", "1000", "--seed", "9", "--out", str(out), "-q")
     assert res.exit_code == 0, output_of(res) + repr(res.exception)

@@ -52,19 +52,37 @@ class Sampler:
         pass
 
 
-def one_disk(cfg: Config, y: float, u: float = 0.0, v: float = 0.0, w: float = 0.0,
-             x: float = 5.0, k: float = 0.5) -> Simulation:
-    st = State(np.array([[x, y]]), np.array([[u, v]]), np.array([w]), np.ones(1), np.ones(1),
-               np.full(1, k), cfg.box_size, gravity_vector(cfg))
+def one_disk(
+    cfg: Config,
+    y: float,
+    u: float = 0.0,
+    v: float = 0.0,
+    w: float = 0.0,
+    x: float = 5.0,
+    k: float = 0.5,
+) -> Simulation:
+    st = State(
+        np.array([[x, y]]),
+        np.array([[u, v]]),
+        np.array([w]),
+        np.ones(1),
+        np.ones(1),
+        np.full(1, k),
+        cfg.box_size,
+        gravity_vector(cfg),
+    )
     return Simulation(cfg, st)
 
 
-def floor_config(e: float, closure: str = "A", velocity: float = 0.0, v_min: float = 1e-3,
-                 **walls) -> Config:
-    return Config(system={"angle": 0.0}, initial={"rows": 1, "columns": 1},
-                  walls={"bottom": {"restitution": e, "closure": closure,
-                                    "velocity": velocity, **walls}},
-                  engine={"v_min": v_min})
+def floor_config(
+    e: float, closure: str = "A", velocity: float = 0.0, v_min: float = 1e-3, **walls
+) -> Config:
+    return Config(
+        system={"angle": 0.0},
+        initial={"rows": 1, "columns": 1},
+        walls={"bottom": {"restitution": e, "closure": closure, "velocity": velocity, **walls}},
+        engine={"v_min": v_min},
+    )
 
 
 def total_energy(sim: Simulation) -> float:
@@ -79,8 +97,7 @@ def run_events(sim: Simulation, n_events: int, chunk: int = 1000) -> None:
 
 def snapshot(sim: Simulation):
     st = sim.state
-    return (st.positions, st.velocities, st.spin.copy(), st.wrap.copy(), st.time,
-            sim.counters)
+    return (st.positions, st.velocities, st.spin.copy(), st.wrap.copy(), st.time, sim.counters)
 
 
 def assert_identical(a: Simulation, b: Simulation) -> None:
@@ -121,8 +138,8 @@ def test_bouncing_disk_impact_times_and_speeds():
     np.testing.assert_allclose(rec[: n_floor + 1, L.L_T], bounce_times(H, E_W, n), rtol=1e-9)
     np.testing.assert_allclose(rec[: n_floor + 1, L.L_GN], E_W**n * v0, rtol=1e-9)
     # from then on it bounces at v_min: period 2 v_min / g
-    np.testing.assert_allclose(rec[n_floor + 1:, L.L_GN], v_min, rtol=1e-9)
-    np.testing.assert_allclose(np.diff(rec[n_floor + 1:, L.L_T]), 2 * v_min, rtol=1e-6)
+    np.testing.assert_allclose(rec[n_floor + 1 :, L.L_GN], v_min, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(rec[n_floor + 1 :, L.L_T]), 2 * v_min, rtol=1e-6)
 
 
 def test_bouncing_disk_apex_heights():
@@ -210,14 +227,24 @@ def test_disk_a_round_off_into_the_floor_moving_down_slowly_bounces():
 
 # --------------------------------------------------------------------------- head-on pair
 def two_disk_box(pos, vel, radius, mass, e=0.6, size=20.0) -> Simulation:
-    cfg = Config(system={"kind": "box", "length": size, "height": size},
-                 initial={"rows": 1, "columns": 2},
-                 collisions={"restitution": e, "tangential_restitution": -1.0},
-                 engine={"v_min": 0.0})
+    cfg = Config(
+        system={"kind": "box", "length": size, "height": size},
+        initial={"rows": 1, "columns": 2},
+        collisions={"restitution": e, "tangential_restitution": -1.0},
+        engine={"v_min": 0.0},
+    )
     radius = np.asarray(radius, float)
     mass = np.asarray(mass, float)
-    st = State(np.array(pos, float), np.array(vel, float), np.zeros(2), radius, mass,
-               0.5 * mass * radius**2, cfg.box_size, (0.0, 0.0))
+    st = State(
+        np.array(pos, float),
+        np.array(vel, float),
+        np.zeros(2),
+        radius,
+        mass,
+        0.5 * mass * radius**2,
+        cfg.box_size,
+        (0.0, 0.0),
+    )
     return Simulation(cfg, st)
 
 
@@ -227,8 +254,13 @@ HEAD_ON = {
     "polydisperse": ([[3, 7], [9, 7]], [[2, 0], [-1, 0]], [0.5, 1.5], [0.25, 2.25], 4 / 3),
     "across x": ([[18.5, 10], [1.5, 10]], [[1, 0], [-1, 0]], [1, 1], [1, 1], 0.5),
     "across y": ([[10, 19], [10, 1.5]], [[0, 2], [0, -1]], [1, 1], [1, 3], 0.5 / 3),
-    "across a corner": ([[18, 18], [2, 2]], [[1, 1], [-1, -1]], [1, 1], [2, 1],
-                        (4 * math.sqrt(2) - 2) / (2 * math.sqrt(2))),
+    "across a corner": (
+        [[18, 18], [2, 2]],
+        [[1, 1], [-1, -1]],
+        [1, 1],
+        [2, 1],
+        (4 * math.sqrt(2) - 2) / (2 * math.sqrt(2)),
+    ),
 }
 
 
@@ -281,11 +313,12 @@ def test_elastic_box_conserves_energy_and_momentum(b):
 
 
 def elastic_chute(angle: float, b: float) -> Config:
-    return chute_config(system={"angle": angle},
-                        collisions={"restitution": 1.0, "tangential_restitution": b},
-                        walls={"bottom": {"closure": "general", "restitution": 1.0,
-                                          "tangential_restitution": b}},
-                        engine={"v_min": 0.0})
+    return chute_config(
+        system={"angle": angle},
+        collisions={"restitution": 1.0, "tangential_restitution": b},
+        walls={"bottom": {"closure": "general", "restitution": 1.0, "tangential_restitution": b}},
+        engine={"v_min": 0.0},
+    )
 
 
 @pytest.mark.parametrize("b", [-1.0, 1.0])
@@ -315,17 +348,27 @@ def test_elastic_inclined_chute_conserves_energy(b):
 def polydisperse_box(b: float, debug: bool = True, seed: int = 3) -> Simulation:
     """64 disks of radii 0.5, 0.75, 1 (masses ~ R^2) on a perturbed lattice in a 20 x 20
     periodic box, elastic with tangential restitution b."""
-    cfg = Config(system={"kind": "box", "length": 20.0, "height": 20.0},
-                 initial={"rows": 8, "columns": 8},
-                 collisions={"restitution": 1.0, "tangential_restitution": b},
-                 engine={"v_min": 0.0, "debug": debug})
+    cfg = Config(
+        system={"kind": "box", "length": 20.0, "height": 20.0},
+        initial={"rows": 8, "columns": 8},
+        collisions={"restitution": 1.0, "tangential_restitution": b},
+        engine={"v_min": 0.0, "debug": debug},
+    )
     rng = np.random.default_rng(seed)
     g = (np.arange(8) + 0.5) * 2.5
     pos = np.array([[x, y] for y in g for x in g]) + rng.uniform(-0.2, 0.2, (64, 2))
     radius = rng.choice([0.5, 0.75, 1.0], 64)
     mass = radius**2
-    st = State(pos, rng.normal(0, 1, (64, 2)), rng.normal(0, 1, 64), radius, mass,
-               0.5 * mass * radius**2, cfg.box_size, (0.0, 0.0))
+    st = State(
+        pos,
+        rng.normal(0, 1, (64, 2)),
+        rng.normal(0, 1, 64),
+        radius,
+        mass,
+        0.5 * mass * radius**2,
+        cfg.box_size,
+        (0.0, 0.0),
+    )
     return Simulation(cfg, st)
 
 
@@ -357,9 +400,12 @@ PAPER_CASES = {
 @pytest.mark.parametrize("case", list(PAPER_CASES))
 def test_paper_case_has_no_overlaps(case):
     c = PAPER_CASES[case]
-    cfg = chute_config(system={"angle": c["angle"]}, initial={"rows": c["rows"]},
-                       walls={"bottom": {"closure": c.get("closure", "A")}},
-                       engine={"debug": True})
+    cfg = chute_config(
+        system={"angle": c["angle"]},
+        initial={"rows": c["rows"]},
+        walls={"bottom": {"closure": c.get("closure", "A")}},
+        engine={"debug": True},
+    )
     sim = Simulation(cfg)
     t0 = sim.state.time
     run_events(sim, 10**5, chunk=1000)  # raises SimulationError on an overlap or a stall
@@ -433,7 +479,8 @@ def test_collision_log_identical_with_periodic_observer():
     differ = np.nonzero(np.any(ra != rb, axis=1))[0]
     assert differ.size == 0, (
         f"first differing collision #{differ[0]} at t = {ra[differ[0], L.L_T]!r}: "
-        f"(i, j) = {ra[differ[0], 1:3]} vs {rb[differ[0], 1:3]}")
+        f"(i, j) = {ra[differ[0], 1:3]} vs {rb[differ[0], 1:3]}"
+    )
 
 
 def test_split_by_collisions_is_identical():
@@ -466,9 +513,20 @@ def test_box_same_seed_identical_and_split():
 
 # --------------------------------------------------------------------------- guard
 def test_overlapping_start_is_refused():
-    cfg = Config(system={"kind": "box", "length": 20.0, "height": 20.0},
-                 initial={"rows": 1, "columns": 2}, engine={"debug": True})
-    st = State(np.array([[5.0, 5.0], [6.5, 5.0]]), np.array([[0.0, 1.0], [0.0, 0.0]]),
-               np.zeros(2), np.ones(2), np.ones(2), np.full(2, 0.5), cfg.box_size, (0, 0))
+    cfg = Config(
+        system={"kind": "box", "length": 20.0, "height": 20.0},
+        initial={"rows": 1, "columns": 2},
+        engine={"debug": True},
+    )
+    st = State(
+        np.array([[5.0, 5.0], [6.5, 5.0]]),
+        np.array([[0.0, 1.0], [0.0, 0.0]]),
+        np.zeros(2),
+        np.ones(2),
+        np.ones(2),
+        np.full(2, 0.5),
+        cfg.box_size,
+        (0, 0),
+    )
     with pytest.raises((ValueError, SimulationError), match="overlap"):
         Simulation(cfg, st).run(collisions=10, time=10.0)

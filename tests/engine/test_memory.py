@@ -33,8 +33,7 @@ def _in_one_block(sim: Simulation) -> bool:
 
 def test_pooled_arrays_are_contiguous_aligned_copies():
     rng = np.random.default_rng(0)
-    src = {"a": rng.random((7, 2)), "b": np.arange(5, dtype=np.int32),
-           "c": np.full(3, np.inf)}
+    src = {"a": rng.random((7, 2)), "b": np.arange(5, dtype=np.int32), "c": np.full(3, np.inf)}
     out = memory.pooled(src, min_bytes=0)
     assert list(out) == list(src)
     for k, v in out.items():
@@ -49,10 +48,14 @@ def test_pooled_arrays_are_contiguous_aligned_copies():
     assert memory.pooled(src) is src  # small: left as they are
 
 
-@pytest.mark.parametrize("make", [
-    lambda: chute_config(),
-    lambda: box_config(n_side=16, nu=0.5, e=0.9, b=0.4),
-], ids=["chute", "box"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: chute_config(),
+        lambda: box_config(n_side=16, nu=0.5, e=0.9, b=0.4),
+    ],
+    ids=["chute", "box"],
+)
 def test_pooled_simulation_is_bit_identical(monkeypatch, make):
     plain = Simulation(make())
     _pool_everything(monkeypatch)
@@ -62,8 +65,9 @@ def test_pooled_simulation_is_bit_identical(monkeypatch, make):
         plain.run(collisions=7_000)
         pooled.run(collisions=7_000)
         for k in core.STATE_ARRAYS:
-            np.testing.assert_array_equal(getattr(plain.state, k), getattr(pooled.state, k),
-                                          err_msg=k)
+            np.testing.assert_array_equal(
+                getattr(plain.state, k), getattr(pooled.state, k), err_msg=k
+            )
         assert plain.counters == pooled.counters and plain.state.time == pooled.state.time
 
 

@@ -141,8 +141,13 @@ def test_pair_time_inf_for_separating_pairs(args):
 
 
 @SETTINGS
-@given(st.floats(0.2, 6.0), st.floats(0.0, 2 * math.pi), st.floats(-math.pi / 2, math.pi / 2),
-       st.floats(1e-6, 1e3), st.integers(-4, 4))
+@given(
+    st.floats(0.2, 6.0),
+    st.floats(0.0, 2 * math.pi),
+    st.floats(-math.pi / 2, math.pi / 2),
+    st.floats(1e-6, 1e3),
+    st.integers(-4, 4),
+)
 def test_pair_time_touching_pairs(sigma, th, phi, speed, ulps):
     # a pair in contact within a few ulps: scheduled now if it approaches, never if it
     # separates (or slides tangentially)
@@ -196,8 +201,9 @@ def test_exit_upper_matches_parabola_roots(d, v, a):
         assert t == INF
         return
     assert t == pytest.approx(ref, rel=1e-12)
-    assert parabola(t, v, a) == pytest.approx(d, rel=1e-12,
-                                              abs=1e-13 * (abs(v * t) + abs(a) * t * t))
+    assert parabola(t, v, a) == pytest.approx(
+        d, rel=1e-12, abs=1e-13 * (abs(v * t) + abs(a) * t * t)
+    )
     assert v + a * t > 0  # it crosses upwards
 
 
@@ -212,8 +218,9 @@ def test_exit_lower_matches_parabola_roots(d, v, a):
         assert t == INF
         return
     assert t == pytest.approx(ref, rel=1e-12)
-    assert parabola(t, v, a) == pytest.approx(-d, rel=1e-12,
-                                              abs=1e-13 * (abs(v * t) + abs(a) * t * t))
+    assert parabola(t, v, a) == pytest.approx(
+        -d, rel=1e-12, abs=1e-13 * (abs(v * t) + abs(a) * t * t)
+    )
     assert v + a * t < 0  # it crosses downwards
 
 

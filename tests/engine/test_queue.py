@@ -44,5 +44,10 @@ def test_root_is_the_earliest_key_after_random_updates(n):
 
 def test_size_counts_leaves_of_groups():
     # one leaf per GROUP keys, rounded up to a power of two; two slots per leaf
-    assert [queue_size(k) for k in (1, GROUP, GROUP + 1, 4 * GROUP, 4 * GROUP + 1)] == \
-        [2, 2, 4, 8, 16]
+    assert [queue_size(k) for k in (1, GROUP, GROUP + 1, 4 * GROUP, 4 * GROUP + 1)] == [
+        2,
+        2,
+        4,
+        8,
+        16,
+    ]

@@ -29,9 +29,16 @@ def _events_by_id(sim: Simulation) -> dict[str, np.ndarray]:
     partner[pair] = st.tag[partner[pair]]
     best = eng.pr_partner.astype(np.int64)
     best[best >= 0] = st.tag[best[best >= 0]]
-    return {"time": eng.ev_time[:n][o], "kind": eng.ev_kind[o], "partner": partner[o],
-            "best": best[o], "best_time": eng.pr_time[o], "image": eng.pr_img[o],
-            "count": eng.count[o], "cell": eng.cell[o]}
+    return {
+        "time": eng.ev_time[:n][o],
+        "kind": eng.ev_kind[o],
+        "partner": partner[o],
+        "best": best[o],
+        "best_time": eng.pr_time[o],
+        "image": eng.pr_img[o],
+        "count": eng.count[o],
+        "cell": eng.cell[o],
+    }
 
 
 def _interleave(cx: int, cy: int) -> int:
@@ -46,10 +53,14 @@ def test_interleave_is_z_order():
     assert core.z_order(np.array([3, 2]), np.array([1, 3])).tolist() == [7, 14]
 
 
-@pytest.mark.parametrize("make", [lambda: chute_config(system={"length": 40.0},
-                                                       initial={"columns": 16}),
-                                  lambda: box_config(n_side=20, nu=0.5, e=0.9, b=0.3)],
-                         ids=["chute", "box"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: chute_config(system={"length": 40.0}, initial={"columns": 16}),
+        lambda: box_config(n_side=20, nu=0.5, e=0.9, b=0.3),
+    ],
+    ids=["chute", "box"],
+)
 def test_reorder_is_a_pure_relabelling(make):
     sim = Simulation(make())
     sim.run(collisions=30_000)  # a mixed order
@@ -152,14 +163,20 @@ def test_gsd_frames_keep_particle_ids_across_reorderings(tmp_path):
         # the same row is the same disk: it moved less than a diameter in 0.05 sqrt(R/g)
         assert np.abs(u1 - u0).max() < 2.0
     last = frames[-1].particles
-    np.testing.assert_allclose(last.position[:, 0] + lx / 2,
-                               sim.state.positions[sim.state.by_tag, 0] % lx, atol=1e-4)  # float32
+    np.testing.assert_allclose(
+        last.position[:, 0] + lx / 2, sim.state.positions[sim.state.by_tag, 0] % lx, atol=1e-4
+    )  # float32
 
 
 def test_lees_edwards_energy_balance_follows_reordered_disks():
-    cfg = box_config(n_side=12, nu=0.4, e=0.9, b=0.2,
-                     system={"kind": "shear", "solid_fraction": 0.4, "shear_rate": 0.5},
-                     engine={"v_min": 0.0, **SORT_OFTEN})
+    cfg = box_config(
+        n_side=12,
+        nu=0.4,
+        e=0.9,
+        b=0.2,
+        system={"kind": "shear", "solid_fraction": 0.4, "shear_rate": 0.5},
+        engine={"v_min": 0.0, **SORT_OFTEN},
+    )
     sim = Simulation(cfg)
     bal = sim.attach(EnergyBalance())
     sim.run(collisions=40_000)

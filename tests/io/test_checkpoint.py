@@ -43,8 +43,14 @@ class Tally:
         self.energy += float(records[:, 9].sum())
 
     def state_dict(self):
-        return {"fired": self.fired, "energy": self.energy, "times": self.times,
-                "label": self.label, "nothing": None, "flag": True}
+        return {
+            "fired": self.fired,
+            "energy": self.energy,
+            "times": self.times,
+            "label": self.label,
+            "nothing": None,
+            "flag": True,
+        }
 
     def load_state_dict(self, d) -> None:
         assert d["nothing"] is None and d["flag"] is True and d["label"] == "tally"
@@ -55,8 +61,7 @@ class Tally:
 
 def _same_sim(a: Simulation, b: Simulation) -> None:
     for name in C.STATE_FIELDS:
-        np.testing.assert_array_equal(getattr(a.state, name), getattr(b.state, name),
-                                      err_msg=name)
+        np.testing.assert_array_equal(getattr(a.state, name), getattr(b.state, name), err_msg=name)
     for name, arr in a.engine.as_dict().items():
         np.testing.assert_array_equal(arr, getattr(b.engine, name), err_msg=name)
 
@@ -67,8 +72,7 @@ def test_round_trip_is_bit_identical(tmp_path):
     tb_ = a.attach(Tally(), EveryCollisions(777))
     a.run(collisions=5_000)
     p = save_checkpoint(tmp_path / "c.h5", a, target_collisions=20_000)
-    b = load_checkpoint(p, observers=[(Tally(), Periodic(0.37)),
-                                      (Tally(), EveryCollisions(777))])
+    b = load_checkpoint(p, observers=[(Tally(), Periodic(0.37)), (Tally(), EveryCollisions(777))])
     assert b.wall_seconds == a.wall_seconds
     _same_sim(a, b)
     a.run(collisions=6_000)
@@ -150,8 +154,9 @@ def test_version_1_checkpoint_with_a_heap_resumes(tmp_path):
 def test_checkpoint_contents_and_info(tmp_path):
     sim = Simulation(CFG)
     sim.run(collisions=1000)
-    p = save_checkpoint(tmp_path / C.CHECKPOINT_NAME, sim, target_collisions=20_000,
-                        target_time=None)
+    p = save_checkpoint(
+        tmp_path / C.CHECKPOINT_NAME, sim, target_collisions=20_000, target_time=None
+    )
     ck = read_checkpoint(tmp_path)  # a directory works too
     assert ck.format_version == C.FORMAT_VERSION
     assert ck.collisions == 1000 and ck.time == sim.state.time
@@ -259,8 +264,13 @@ class Plan:
     """Stands in for the measurement object: a state_dict of scalars and strings."""
 
     def __init__(self) -> None:
-        self.d = {"phase": "transient", "plan_interval": 0.0123, "plan_check_c": 51_000,
-                  "plan_max_t": None, "plan_flag": True}
+        self.d = {
+            "phase": "transient",
+            "plan_interval": 0.0123,
+            "plan_check_c": 51_000,
+            "plan_max_t": None,
+            "plan_flag": True,
+        }
 
     def state_dict(self):
         return dict(self.d)
@@ -290,11 +300,27 @@ def _flipped(v):
     return a[0] if np.ndim(v) == 0 else a.reshape(np.shape(v))
 
 
-@pytest.mark.parametrize("name", [
-    "measure/plan_interval", "measure/plan_check_c", "measure/phase", "measure/plan_flag",
-    "measure/plan_max_t@kind", "@time", "@collisions", "@target_collisions", "@complete",
-    "@config_json", "state@box", "observers/000@next_time", "observers/000@interval",
-    "observers/000/state/fired", "observers/000/state/label", "runner@measure_driven"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "measure/plan_interval",
+        "measure/plan_check_c",
+        "measure/phase",
+        "measure/plan_flag",
+        "measure/plan_max_t@kind",
+        "@time",
+        "@collisions",
+        "@target_collisions",
+        "@complete",
+        "@config_json",
+        "state@box",
+        "observers/000@next_time",
+        "observers/000@interval",
+        "observers/000/state/fired",
+        "observers/000/state/label",
+        "runner@measure_driven",
+    ],
+)
 def test_a_flipped_scalar_is_refused(tmp_path, name):
     """Arrays have Fletcher-32 checksums; every scalar, string, None field and attribute
     is covered by the file's digest: one flipped bit in any of them is refused on reading
@@ -302,8 +328,13 @@ def test_a_flipped_scalar_is_refused(tmp_path, name):
     sim = Simulation(CFG)
     sim.attach(Tally(), Periodic(0.37))
     sim.run(collisions=2_000)
-    p = save_checkpoint(tmp_path / "c.h5", sim, target_collisions=20_000, measure=Plan(),
-                        runner={"measure": True, "measure_driven": True})
+    p = save_checkpoint(
+        tmp_path / "c.h5",
+        sim,
+        target_collisions=20_000,
+        measure=Plan(),
+        runner={"measure": True, "measure_driven": True},
+    )
     assert read_checkpoint(p).measure["plan_interval"] == 0.0123  # good as written
     with h5py.File(p, "r+") as f:
         _flip(f, name)
@@ -379,10 +410,12 @@ def test_a_checkpoint_that_does_not_fit_is_not_started(tmp_path, monkeypatch):
     size = C.checkpoint_size(sim)
     assert abs(size - len(before)) < 4096
     du = namedtuple("du", "total used free")
-    monkeypatch.setattr(shutil, "disk_usage",
-                        lambda d: du(10**9, 10**9, size + C.ROOM_MARGIN - 1))
-    with pytest.raises(CheckpointError, match=r"the disk is full \(.* bytes free, the "
-                       r"checkpoint needs .*previous checkpoint c.h5 is intact"):
+    monkeypatch.setattr(shutil, "disk_usage", lambda d: du(10**9, 10**9, size + C.ROOM_MARGIN - 1))
+    with pytest.raises(
+        CheckpointError,
+        match=r"the disk is full \(.* bytes free, the "
+        r"checkpoint needs .*previous checkpoint c.h5 is intact",
+    ):
         save_checkpoint(p, sim)
     assert p.read_bytes() == before
 

@@ -146,8 +146,13 @@ main()
 
 def _granflow(*args, env=None, timeout=180) -> subprocess.CompletedProcess:
     e = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    return subprocess.run([sys.executable, "-c", CHILD, *map(str, args)],
-                          capture_output=True, text=True, env=e, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-c", CHILD, *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=e,
+        timeout=timeout,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -168,15 +173,19 @@ def reference(tmp_path_factory):
 
 
 def _boundary(marks, point: str) -> dict:
-    by = {ph: [m for m in marks if m["phase"] == ph] for ph in ("probe", "transient",
-                                                               "averaging")}
+    by = {ph: [m for m in marks if m["phase"] == ph] for ph in ("probe", "transient", "averaging")}
     assert len(by["transient"]) >= 2, "the case must have more than one transient chunk"
-    return {"probe_end": by["probe"][-1], "first_chunk_end": by["transient"][0],
-            "last_chunk_end": by["transient"][-1], "averaging_end": by["averaging"][-1]}[point]
+    return {
+        "probe_end": by["probe"][-1],
+        "first_chunk_end": by["transient"][0],
+        "last_chunk_end": by["transient"][-1],
+        "averaging_end": by["averaging"][-1],
+    }[point]
 
 
-def _stage(reference, run: Path, first: bool, point: str, signame: str,
-           from_c: int | None = None) -> None:
+def _stage(
+    reference, run: Path, first: bool, point: str, signame: str, from_c: int | None = None
+) -> None:
     """``granflow run`` (``first``) or ``granflow resume`` into ``run``, killed at
     ``point`` with ``signame``: check how it ended and what it left."""
     d, cfg, marks = reference
@@ -233,14 +242,16 @@ def test_sigkill_at_the_end_of_the_last_transient_chunk_resumes_bit_identical(re
     _killed_and_resumed(reference, "fast-kill", [("last_chunk_end", "SIGKILL")])
 
 
-def test_sigterm_at_the_chunk_end_in_the_files_and_in_set_up_resumes_bit_identical(
-        reference):
+def test_sigterm_at_the_chunk_end_in_the_files_and_in_set_up_resumes_bit_identical(reference):
     """SIGTERM is honoured everywhere: at the end of the last transient chunk (the run's
     hook), while the files are written (it was ignored: the run went on and ended
     complete) and while a resume sets up (it killed the process with no record); each
     leaves a resumable run and the end is the uninterrupted run's."""
-    _killed_and_resumed(reference, "fast-term", [("last_chunk_end", "SIGTERM"),
-                                                 ("post", "SIGTERM"), ("setup", "SIGTERM")])
+    _killed_and_resumed(
+        reference,
+        "fast-term",
+        [("last_chunk_end", "SIGTERM"), ("post", "SIGTERM"), ("setup", "SIGTERM")],
+    )
 
 
 BOUNDARIES = ("probe_end", "first_chunk_end", "last_chunk_end", "averaging_end", "post")
@@ -266,5 +277,6 @@ def test_killed_at_random_moments_resumes_bit_identical(reference, i, first, sec
     d = reference[0]
     total = read_checkpoint(d / "ref").collisions
     a, b = sorted(np.random.default_rng([15, i]).uniform(0.02, 0.98, 2) * total)
-    _killed_and_resumed(reference, f"random{i}", [("random", first, int(a)),
-                                                  ("random", second, int(max(b, a + 1)))])
+    _killed_and_resumed(
+        reference, f"random{i}", [("random", first, int(a)), ("random", second, int(max(b, a + 1)))]
+    )

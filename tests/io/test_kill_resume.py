@@ -46,13 +46,24 @@ sys.argv[0] = "granflow"
 main()
 """
 
-WALL_KEYS = ("wall_seconds", "collisions_per_second", "events_per_second", "startup_seconds",
-             "compile_seconds", "loop_seconds")
+WALL_KEYS = (
+    "wall_seconds",
+    "collisions_per_second",
+    "events_per_second",
+    "startup_seconds",
+    "compile_seconds",
+    "loop_seconds",
+)
 
 
 def _granflow(*args, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", CHILD, *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-c", CHILD, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
 
 
 def _wait_for(pred, proc: subprocess.Popen, what: str, timeout: float = 120.0) -> None:
@@ -116,8 +127,9 @@ def _compare_dirs(a: Path, b: Path) -> None:
                     for c in chunks:
                         assert fa.chunk_exists(i, c) == fb.chunk_exists(i, c)
                         if fb.chunk_exists(i, c):
-                            np.testing.assert_array_equal(fa.read_chunk(i, c),
-                                                          fb.read_chunk(i, c), err_msg=c)
+                            np.testing.assert_array_equal(
+                                fa.read_chunk(i, c), fb.read_chunk(i, c), err_msg=c
+                            )
         else:
             assert pa.read_bytes() == pb.read_bytes(), name
 

@@ -44,8 +44,7 @@ def _plain(collisions: int = 5000, **sections) -> Config:
 
 def _measured(collisions: int = 20_000, seed: int = 1, **output) -> Config:
     """A short measured run (until steady, then averaging ``collisions``), no figures."""
-    return Config(seed=seed, run={"collisions": collisions},
-                  output={"figures": False, **output})
+    return Config(seed=seed, run={"collisions": collisions}, output={"figures": False, **output})
 
 
 def _toml(tmp_path: Path, cfg: Config) -> Path:
@@ -122,14 +121,24 @@ def test_a_stale_trajectory_is_not_picked_up(tmp_path):
 
 
 def test_clear_run_leaves_everything_else(tmp_path):
-    for name in ("config.toml", "profiles.nc", "stress.svg", "error.txt", "mine.toml",
-                 ".profiles.nc.abc.tmp", ".mine.tmp", RD.LOCK, "checkpoint.h5.unusable"):
+    for name in (
+        "config.toml",
+        "profiles.nc",
+        "stress.svg",
+        "error.txt",
+        "mine.toml",
+        ".profiles.nc.abc.tmp",
+        ".mine.tmp",
+        RD.LOCK,
+        "checkpoint.h5.unusable",
+    ):
         (tmp_path / name).write_text("x")
     (tmp_path / "checkpoint.h5").mkdir()  # a directory of that name is not a run file
     assert RD.holds_run(tmp_path) == ["config.toml", "profiles.nc", "stress.svg", "error.txt"]
     RD.clear_run(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        [".mine.tmp", RD.LOCK, "checkpoint.h5", "checkpoint.h5.unusable", "mine.toml"])
+        [".mine.tmp", RD.LOCK, "checkpoint.h5", "checkpoint.h5.unusable", "mine.toml"]
+    )
     assert RD.holds_run(tmp_path) == []
 
 
@@ -253,12 +262,10 @@ execute(Config(run={"collisions": 10**10}, output={"checkpoint_interval": 0.2}),
 
 def test_a_killed_run_reads_killed_and_a_running_one_keeps_others_out(tmp_path):
     d = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-c", CHILD, str(d)], stderr=subprocess.PIPE,
-                         text=True)
+    p = subprocess.Popen([sys.executable, "-c", CHILD, str(d)], stderr=subprocess.PIPE, text=True)
     try:
         t0 = time.monotonic()
-        while not (RD.read_status(d).get("state") == "running"
-                   and (d / "checkpoint.h5").is_file()):
+        while not (RD.read_status(d).get("state") == "running" and (d / "checkpoint.h5").is_file()):
             if p.poll() is not None:
                 pytest.fail(f"the run ended (rc {p.returncode}): {p.stderr.read()[-2000:]}")
             if time.monotonic() - t0 > 120:
@@ -295,8 +302,9 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
         R.resume(a)
     r = _invoke("resume", a, "-q")
     assert r.exit_code == 1 and "does not belong" in r.output and "Traceback" not in r.output
-    assert {k: v for k, v in _files(a).items() if k != "checkpoint.h5"} == \
-        {k: v for k, v in before.items() if k != "checkpoint.h5"}
+    assert {k: v for k, v in _files(a).items() if k != "checkpoint.h5"} == {
+        k: v for k, v in before.items() if k != "checkpoint.h5"
+    }
     # --force continues the checkpoint's run; its config replaces config.toml
     s = R.resume(a, force=True)
     assert s["seed"] == 2 and json.loads((a / "summary.json").read_text())["seed"] == 2
@@ -336,8 +344,13 @@ class _CompilesOnce:
 
 def test_the_rate_leaves_out_numba_compilation(tmp_path):
     seen = []
-    s = R.execute(_plain(20_000), tmp_path, measure=False, observers=[_CompilesOnce(0.6)],
-                  progress=seen.append)
+    s = R.execute(
+        _plain(20_000),
+        tmp_path,
+        measure=False,
+        observers=[_CompilesOnce(0.6)],
+        progress=seen.append,
+    )
     assert s["compile_seconds"] >= 0.6
     assert 0 < s["loop_seconds"] <= s["wall_seconds"] - 0.6
     assert s["collisions_per_second"] == pytest.approx(s["collisions"] / s["loop_seconds"])
@@ -354,8 +367,7 @@ def test_progress_says_the_phase_and_its_own_progress(tmp_path):
     R.execute(_measured(), tmp_path, progress=seen.append)
     phases = [p.phase for p in seen]
     assert "transient" in phases and "averaging" in phases and phases[-1] == "writing"
-    assert phases.index("averaging") > max(i for i, ph in enumerate(phases)
-                                           if ph == "transient")
+    assert phases.index("averaging") > max(i for i, ph in enumerate(phases) if ph == "transient")
     for p in seen:
         if p.phase == "transient":  # no known end: no share of it, and not yet 100 %
             assert p.phase_fraction is None and p.fraction < 1.0
@@ -394,8 +406,9 @@ def test_info_shows_the_phase_of_a_run_stopped_in_its_transient(tmp_path):
 
 @pytest.mark.parametrize("umask", [0o022, 0o027])
 def test_every_run_file_gets_the_umask_mode(tmp_path, umask):
-    cfg = Config(run={"collisions": 30_000},
-                 output={"checkpoint_time": 0.5, "trajectory_interval": 0.25})
+    cfg = Config(
+        run={"collisions": 30_000}, output={"checkpoint_time": 0.5, "trajectory_interval": 0.25}
+    )
     old = os.umask(umask)
     try:
         with pytest.raises(RuntimeError, match="boom"):

@@ -59,8 +59,11 @@ def test_gsd_fields(written):
     assert f.log["granflow/time"][0] == sim.state.time == 1.0
     assert f.log["granflow/collisions"][0] == f.configuration.step == sim.collisions
     # as documented: x + image_x Lx is the unwrapped x (y: the box's y periods)
-    np.testing.assert_allclose(pos[:, 0] - ox + f.particles.image[:, 0] * lx,
-                               sim.state.unwrapped_positions[:, 0], atol=1e-4)
+    np.testing.assert_allclose(
+        pos[:, 0] - ox + f.particles.image[:, 0] * lx,
+        sim.state.unwrapped_positions[:, 0],
+        atol=1e-4,
+    )
     np.testing.assert_array_equal(f.particles.image[:, 1], sim.state.wrap[:, 1])
     # the floor of the chute is the box bottom
     assert oy == pytest.approx(-box[1] / 2)
@@ -143,5 +146,6 @@ def test_gsd_image_unwraps_after_the_cell_grid_has_moved(tmp_path):
     lx = CFG.system.length
     assert f.log["granflow/time"][0] == sim.state.time
     x = f.particles.position[:, 0] - f.log["granflow/origin"][0]
-    np.testing.assert_allclose(x + f.particles.image[:, 0] * lx,
-                               sim.state.unwrapped_positions[:, 0], atol=1e-3)
+    np.testing.assert_allclose(
+        x + f.particles.image[:, 0] * lx, sim.state.unwrapped_positions[:, 0], atol=1e-3
+    )

@@ -15,15 +15,32 @@ from granflow.cli import app
 from granflow.measure import DATASET_FIELDS, attach_standard
 from granflow.simulation import SimulationError
 
-REQUIRED = ["nu", "u", "v", "omega", "T", "Tuu", "Tvv", "Tuv", "Trot", "n", "P", "chi",
-            "nu3d", "m3d", "dissipation"] + [
-    f"sigma_{c}{p}" for c in ("xx", "xy", "yy") for p in ("", "_kin", "_col")]
+REQUIRED = [
+    "nu",
+    "u",
+    "v",
+    "omega",
+    "T",
+    "Tuu",
+    "Tvv",
+    "Tuv",
+    "Trot",
+    "n",
+    "P",
+    "chi",
+    "nu3d",
+    "m3d",
+    "dissipation",
+] + [f"sigma_{c}{p}" for c in ("xx", "xy", "yy") for p in ("", "_kin", "_col")]
 
 
 def _cfg(**measure) -> Config:
-    return Config(system={"length": 10.5, "angle": 25.0}, run={"collisions": 150_000},
-                  measure={"max_transient_collisions": 150_000, **measure},
-                  output={"checkpoint": False})
+    return Config(
+        system={"length": 10.5, "angle": 25.0},
+        run={"collisions": 150_000},
+        measure={"max_transient_collisions": 150_000, **measure},
+        output={"checkpoint": False},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -36,10 +53,20 @@ def run_dir(tmp_path_factory):
 def test_summary_has_the_headline_numbers(run_dir):
     out, s = run_dir
     disk = json.loads((out / "summary.json").read_text())
-    for key in ("mean_velocity", "mass_holdup", "wall_normal_impulse_rate",
-                "wall_tangential_impulse_rate", "dissipation_rate", "collision_rate",
-                "slip_ratio", "max_solid_fraction", "steady_state", "steady_trend",
-                "steady_trend_err", "transient_detected"):
+    for key in (
+        "mean_velocity",
+        "mass_holdup",
+        "wall_normal_impulse_rate",
+        "wall_tangential_impulse_rate",
+        "dissipation_rate",
+        "collision_rate",
+        "slip_ratio",
+        "max_solid_fraction",
+        "steady_state",
+        "steady_trend",
+        "steady_trend_err",
+        "transient_detected",
+    ):
         assert key in disk, key
     assert disk["steady_state"] in ("steady", "accelerating", "decelerating", "undetermined")
     assert disk["mass_holdup"] == pytest.approx(40 / 10.5)
@@ -100,8 +127,11 @@ def test_minimum_averaging_time_is_bounded_in_collisions():
     but not at any cost (in a jammed flow time barely moves): here the four intervals
     would take ~10^6 collisions; the run stops after 11 x the 2000 asked for, with an
     error that says why."""
-    cfg = Config(run={"collisions": 2_000}, output={"checkpoint": False},
-                 measure={"until_steady": False, "sample_interval": 1000.0})
+    cfg = Config(
+        run={"collisions": 2_000},
+        output={"checkpoint": False},
+        measure={"until_steady": False, "sample_interval": 1000.0},
+    )
     sim = Simulation(cfg)
     meas = attach_standard(sim, cfg)
     with pytest.raises(SimulationError, match="jammed, or the sample interval is too long"):

@@ -46,12 +46,35 @@ def _start(cfg: Config) -> Simulation:
 
 # --------------------------------------------------------------------------- results
 def _collision_statistics(o: CollisionStatistics) -> dict:
-    names = ["n_collisions", "collision_rate", "angle_pdf", "angle_pdf_error",
-             "angle_moments", "angle_moments_error", "gn_edges", "gn_pdf", "gn_pdf_error",
-             "gn_mean", "gn_mean_error", "gn_rms", "gt_edges", "gt_pdf", "gt_pdf_error",
-             "gt_moments", "n_samples", "mean_velocity", "temperature", "temperature_error",
-             "velocity_variance", "velocity_variance_error", "excess_kurtosis",
-             "excess_kurtosis_error", "velocity_pdf", "velocity_pdf_error", "truncated"]
+    names = [
+        "n_collisions",
+        "collision_rate",
+        "angle_pdf",
+        "angle_pdf_error",
+        "angle_moments",
+        "angle_moments_error",
+        "gn_edges",
+        "gn_pdf",
+        "gn_pdf_error",
+        "gn_mean",
+        "gn_mean_error",
+        "gn_rms",
+        "gt_edges",
+        "gt_pdf",
+        "gt_pdf_error",
+        "gt_moments",
+        "n_samples",
+        "mean_velocity",
+        "temperature",
+        "temperature_error",
+        "velocity_variance",
+        "velocity_variance_error",
+        "excess_kurtosis",
+        "excess_kurtosis_error",
+        "velocity_pdf",
+        "velocity_pdf_error",
+        "truncated",
+    ]
     out = {}
     for n in names:
         try:
@@ -62,16 +85,46 @@ def _collision_statistics(o: CollisionStatistics) -> dict:
 
 
 def _stress_profile(o: ShearProfile) -> dict:
-    names = ["y", "edges", "n_samples", "duration", "nu", "nu_error", "u", "u_error", "v",
-             "temperature", "temperature_error", "spin", "stress", "stress_error",
-             "kinetic_stress", "collisional_stress", "shear_stress", "shear_stress_error",
-             "normal_stress", "normal_stress_error", "dissipation", "dissipation_rate",
-             "dissipation_rate_error", "collision_rate", "mean_shear_stress",
-             "mean_normal_stress", "shear_stress_deviation", "normal_stress_deviation"]
+    names = [
+        "y",
+        "edges",
+        "n_samples",
+        "duration",
+        "nu",
+        "nu_error",
+        "u",
+        "u_error",
+        "v",
+        "temperature",
+        "temperature_error",
+        "spin",
+        "stress",
+        "stress_error",
+        "kinetic_stress",
+        "collisional_stress",
+        "shear_stress",
+        "shear_stress_error",
+        "normal_stress",
+        "normal_stress_error",
+        "dissipation",
+        "dissipation_rate",
+        "dissipation_rate_error",
+        "collision_rate",
+        "mean_shear_stress",
+        "mean_normal_stress",
+        "shear_stress_deviation",
+        "normal_stress_deviation",
+    ]
     out = {n: getattr(o, n) for n in names}
     if o._geo["walls"]:
-        for n in ("wall_impulse_rate", "wall_impulse_rate_error", "wall_work_rate",
-                  "wall_work_rate_error", "wall_impulse_sum", "wall_shear_mismatch"):
+        for n in (
+            "wall_impulse_rate",
+            "wall_impulse_rate_error",
+            "wall_work_rate",
+            "wall_work_rate_error",
+            "wall_impulse_sum",
+            "wall_shear_mismatch",
+        ):
             out[n] = getattr(o, n)
         out["chi"] = o.chi()
     out["deviation_xy"] = o.deviation("xy", "collisional")
@@ -88,8 +141,12 @@ def _energy_balance(o: EnergyBalance) -> dict:
     return d
 
 
-RESULTS = {CollisionStatistics: _collision_statistics, ShearProfile: _stress_profile,
-           SimpleShear: _simple_shear, EnergyBalance: _energy_balance}
+RESULTS = {
+    CollisionStatistics: _collision_statistics,
+    ShearProfile: _stress_profile,
+    SimpleShear: _simple_shear,
+    EnergyBalance: _energy_balance,
+}
 
 
 def _results(o) -> dict:
@@ -127,8 +184,9 @@ def _same_sim(a: Simulation, b: Simulation) -> None:
 
 
 # --------------------------------------------------------------------------- the runs
-def _checkpointed(tmp_path, cfg: Config, make: list, middle: int = MIDDLE,
-                  end: int = END, restore: bool = True):
+def _checkpointed(
+    tmp_path, cfg: Config, make: list, middle: int = MIDDLE, end: int = END, restore: bool = True
+):
     """Run A: the observers ``make()`` attached after a transient, a checkpoint at
     ``middle`` collisions, on to ``end``. Run B: from the checkpoint file, fresh observers
     (same triggers), restored, on to ``end``. Returns (A's observers, B's, the path)."""
@@ -151,19 +209,27 @@ def _checkpointed(tmp_path, cfg: Config, make: list, middle: int = MIDDLE,
 
 
 CASES = {
-    "statistics-shear": (_shear, lambda: CollisionStatistics(strips=4, sample_interval=0.05,
-                                                             max_blocks=4)),
-    "statistics-couette": (_couette, lambda: CollisionStatistics(
-        strips=5, sample_interval=0.1, include="all", max_blocks=4)),
-    "statistics-couette-no-samples": (_couette, lambda: CollisionStatistics(
-        sample_interval=None, include="walls")),
+    "statistics-shear": (
+        _shear,
+        lambda: CollisionStatistics(strips=4, sample_interval=0.05, max_blocks=4),
+    ),
+    "statistics-couette": (
+        _couette,
+        lambda: CollisionStatistics(strips=5, sample_interval=0.1, include="all", max_blocks=4),
+    ),
+    "statistics-couette-no-samples": (
+        _couette,
+        lambda: CollisionStatistics(sample_interval=None, include="walls"),
+    ),
     "simple-shear": (_shear, lambda: SimpleShear(sample_interval=0.05, max_blocks=4)),
-    "stress-profile-couette": (_couette, lambda: ShearProfile(strip_width=2.0,
-                                                               sample_interval=0.1,
-                                                               max_blocks=4)),
-    "stress-profile-shear": (_shear, lambda: ShearProfile(strip_width=2.0,
-                                                           sample_interval=0.05,
-                                                           max_blocks=4)),
+    "stress-profile-couette": (
+        _couette,
+        lambda: ShearProfile(strip_width=2.0, sample_interval=0.1, max_blocks=4),
+    ),
+    "stress-profile-shear": (
+        _shear,
+        lambda: ShearProfile(strip_width=2.0, sample_interval=0.05, max_blocks=4),
+    ),
     "energy-balance-shear": (_shear, EnergyBalance),
     "energy-balance-couette": (_couette, EnergyBalance),
 }
@@ -187,11 +253,13 @@ def test_state_goes_through_the_file_exactly(tmp_path):
     """Every observer together in one checkpoint: what is read back from the HDF5 file is
     what state_dict() gave (dtypes, shapes, values), and the resumed observers (matched by
     class and occurrence) end equal to the originals."""
-    make = [lambda: CollisionStatistics(strips=4, sample_interval=0.05, max_blocks=4),
-            lambda: SimpleShear(sample_interval=0.05, max_blocks=4),
-            lambda: ShearProfile(strip_width=2.0, sample_interval=0.07),
-            lambda: ShearProfile(strip_width=4.0, sample_interval=0.05, max_blocks=4),
-            EnergyBalance]
+    make = [
+        lambda: CollisionStatistics(strips=4, sample_interval=0.05, max_blocks=4),
+        lambda: SimpleShear(sample_interval=0.05, max_blocks=4),
+        lambda: ShearProfile(strip_width=2.0, sample_interval=0.07),
+        lambda: ShearProfile(strip_width=4.0, sample_interval=0.05, max_blocks=4),
+        EnergyBalance,
+    ]
     sim = _start(_shear())
     R.run_to(sim, collisions=TRANSIENT)
     obs = [sim.attach(m()) for m in make]
@@ -209,8 +277,7 @@ def test_state_goes_through_the_file_exactly(tmp_path):
                 assert isinstance(got, np.ndarray) and got.dtype == v.dtype, k
                 np.testing.assert_array_equal(got, v, err_msg=k)
             else:
-                assert got == v or (isinstance(v, float) and math.isnan(v)
-                                    and math.isnan(got)), k
+                assert got == v or (isinstance(v, float) and math.isnan(v) and math.isnan(got)), k
     # the records of CollisionStatistics stay float32 (no widening in the file)
     assert ck.observers[0].state["records"].dtype == np.float32
     R.run_to(sim, collisions=END)
@@ -225,13 +292,14 @@ def test_crash_and_resume_equals_the_uninterrupted_run(tmp_path, geometry):
     """Through granflow.runner: a run that crashes and is resumed from its last checkpoint
     (written every 2.0 of simulated time, a multiple of the sample intervals) ends with the
     observers' results of the run that never stopped."""
-    cfg = GEOMETRIES[geometry]().updated(run={"collisions": 8_000},
-                                         output={"checkpoint_time": 2.0})
+    cfg = GEOMETRIES[geometry]().updated(run={"collisions": 8_000}, output={"checkpoint_time": 2.0})
 
     def observers():
-        out = [CollisionStatistics(strips=4, sample_interval=0.1, max_blocks=4),
-               ShearProfile(strip_width=2.0, sample_interval=0.1, max_blocks=4),
-               EnergyBalance()]
+        out = [
+            CollisionStatistics(strips=4, sample_interval=0.1, max_blocks=4),
+            ShearProfile(strip_width=2.0, sample_interval=0.1, max_blocks=4),
+            EnergyBalance(),
+        ]
         if geometry == "shear":
             out.append(SimpleShear(sample_interval=0.1, max_blocks=4))
         return out
@@ -240,8 +308,7 @@ def test_crash_and_resume_equals_the_uninterrupted_run(tmp_path, geometry):
     R.execute(cfg, tmp_path / "ref", observers=[*ref, Bomb()], measure=False)
     crash = 0.6 * read_checkpoint(tmp_path / "ref").time
     with pytest.raises(RuntimeError, match="boom"):
-        R.execute(cfg, tmp_path / "a", observers=[*observers(), Bomb(at=crash)],
-                  measure=False)
+        R.execute(cfg, tmp_path / "a", observers=[*observers(), Bomb(at=crash)], measure=False)
     ck = read_checkpoint(tmp_path / "a")
     assert not ck.complete and 0 < ck.time <= crash
     got = observers()
@@ -298,9 +365,14 @@ def test_restoring_into_another_profile_is_refused(tmp_path):
         SimpleShear().state_dict()  # never attached: nothing to save
 
 
-@pytest.mark.parametrize("make", [lambda: ShearProfile(strip_width=2.0, sample_interval=0.1),
-                                  lambda: SimpleShear(sample_interval=0.1)],
-                         ids=["shear-profile", "simple-shear"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: ShearProfile(strip_width=2.0, sample_interval=0.1),
+        lambda: SimpleShear(sample_interval=0.1),
+    ],
+    ids=["shear-profile", "simple-shear"],
+)
 def test_a_checkpoint_of_the_old_transposed_layout_loads_as_sigma(make):
     """granflow 0.1 saved the shear observers' collisional sums as Pi_ab = sum r_a P_b; they
     are now sigma_ab = sum r_b P_a (one convention with granflow.measure). A state without

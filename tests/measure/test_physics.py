@@ -26,9 +26,11 @@ TAN = math.tan(math.radians(ALPHA))
 
 
 def _chute(kernel: str, collisions: int) -> tuple:
-    cfg = Config(system={"length": 10.5, "angle": ALPHA},
-                 run={"collisions": collisions},
-                 measure={"stress_kernel": kernel})
+    cfg = Config(
+        system={"length": 10.5, "angle": ALPHA},
+        run={"collisions": collisions},
+        measure={"stress_kernel": kernel},
+    )
     sim = Simulation(cfg)
     meas = attach_standard(sim, cfg)
     meas.run()
@@ -59,8 +61,9 @@ def test_chute_reaches_steady_state(chute_disk):
     assert abs(s["steady_drift"]) < 0.3
     assert 0 < s["steady_correlation_time"] < 100
     assert 2.0 < s["mean_velocity"] < 6.0
-    assert s["mean_velocity_exact"] == pytest.approx(s["mean_velocity"],
-                                                     abs=3 * s["mean_velocity_err"])
+    assert s["mean_velocity_exact"] == pytest.approx(
+        s["mean_velocity"], abs=3 * s["mean_velocity_err"]
+    )
     assert s["averaging_collisions"] == 1_000_000
 
 
@@ -70,8 +73,11 @@ def test_wall_impulses_balance_gravity(chute_disk):
     normal = n * math.cos(math.radians(ALPHA)) / lx
     assert s["wall_normal_impulse_rate_expected"] == pytest.approx(normal)
     assert _close(s["wall_normal_impulse_rate"], normal, s["wall_normal_impulse_rate_err"])
-    assert _close(-s["wall_tangential_impulse_rate"], n * math.sin(math.radians(ALPHA)) / lx,
-                  s["wall_tangential_impulse_rate_err"])
+    assert _close(
+        -s["wall_tangential_impulse_rate"],
+        n * math.sin(math.radians(ALPHA)) / lx,
+        s["wall_tangential_impulse_rate_err"],
+    )
     assert _close(s["wall_impulse_ratio"], TAN, s["wall_impulse_ratio_err"])
     assert s["wall_impulse_ratio_err"] < 0.03 * TAN  # a real test, not a wide error bar
 
@@ -103,8 +109,9 @@ def test_sigma_yy_equals_overburden_of_nu_everywhere(chute_disk):
     syy, P, err = p["sigma_yy"][ok], p["P"][ok], p["sigma_yy_err"][ok]
     assert np.all(np.abs(syy - P) <= 3 * err + 0.005 * P.max()), np.max(np.abs(syy - P) / err)
     # at the floor: the weight of the whole layer
-    assert P[0] == pytest.approx(sim.state.n * math.pi * math.cos(math.radians(ALPHA)) / 10.5,
-                                 rel=0.03)
+    assert P[0] == pytest.approx(
+        sim.state.n * math.pi * math.cos(math.radians(ALPHA)) / 10.5, rel=0.03
+    )
     # the kinetic part matters in the dilute layers and is rho_p nu Tvv there
     assert np.allclose(p["sigma_yy_kin"][ok], (p["nu"] * p["Tvv"])[ok], rtol=1e-9)
 
@@ -144,9 +151,12 @@ def test_line_kernel_balances_the_overburden_of_the_centres(chute_line):
 def test_couette_momentum_and_energy_balance():
     """Plane Couette flow, no gravity: uniform sigma_xy and sigma_yy equal to the walls'
     impulse rates, and wall work = dissipation."""
-    cfg = Config(system={"kind": "couette", "length": 10.5, "height": 16.0, "wall_speed": 20.0},
-                 initial={"rows": 6, "columns": 4}, run={"collisions": 300_000},
-                 measure={"sample_interval": 0.2})
+    cfg = Config(
+        system={"kind": "couette", "length": 10.5, "height": 16.0, "wall_speed": 20.0},
+        initial={"rows": 6, "columns": 4},
+        run={"collisions": 300_000},
+        measure={"sample_interval": 0.2},
+    )
     sim = Simulation(cfg)
     meas = attach_standard(sim, cfg)
     meas.run()
@@ -155,15 +165,21 @@ def test_couette_momentum_and_energy_balance():
     rho = meas.stress.rho_p
     tw = s["wall_tangential_impulse_rate"] / rho  # bottom wall on the particles, rho_p g R
     nw = s["wall_normal_impulse_rate"] / rho
-    assert _close(s["wall1_tangential_impulse_rate"], -s["wall_tangential_impulse_rate"],
-                  3 * s["wall_tangential_impulse_rate_err"])
+    assert _close(
+        s["wall1_tangential_impulse_rate"],
+        -s["wall_tangential_impulse_rate"],
+        3 * s["wall_tangential_impulse_rate_err"],
+    )
     inner = (p["y"] > 1) & (p["y"] < 15)
     for name, ref in (("sigma_xy", tw), ("sigma_yy", nw)):
         v, e = p[name][inner], p[name + "_err"][inner]
         assert np.all(np.abs(v - ref) <= 3 * e + 0.01 * abs(ref)), name
     np.testing.assert_allclose(p["P"], p["sigma_yy"])
-    assert _close(s["dissipation_rate"], s["wall_power_total"],
-                  max(s["dissipation_rate_err"], s["wall_power_total_err"]))
+    assert _close(
+        s["dissipation_rate"],
+        s["wall_power_total"],
+        max(s["dissipation_rate_err"], s["wall_power_total_err"]),
+    )
     assert abs(s["energy_balance_residual"]) < 1e-9 * s["dissipation_rate"]
     assert s["gravity_power"] == 0.0
 
@@ -172,8 +188,9 @@ def test_couette_momentum_and_energy_balance():
 def test_elastic_box_pressure_matches_hard_disk_eos(nu):
     """Smooth elastic disks in a periodic box: Z = p / (n kT) against Kolafa & Rottner
     (2006); p = (sigma_xx + sigma_yy)/2, n kT = rho_p nu T/2."""
-    cfg = box_config(n_side=10, nu=nu).updated(run={"collisions": 200_000},
-                                                measure={"sample_interval": 0.2})
+    cfg = box_config(n_side=10, nu=nu).updated(
+        run={"collisions": 200_000}, measure={"sample_interval": 0.2}
+    )
     sim = Simulation(cfg)
     meas = attach_standard(sim, cfg)
     meas.run()
@@ -215,8 +232,9 @@ def test_elastic_box_velocities_are_maxwellian():
         x = v[:, c]
         kurt = np.mean(x**4) / np.mean(x**2) ** 2
         assert kurt == pytest.approx(3.0, abs=0.08)
-        hist, edges = np.histogram(x, bins=40, range=(-4 * math.sqrt(kt), 4 * math.sqrt(kt)),
-                                   density=True)
+        hist, edges = np.histogram(
+            x, bins=40, range=(-4 * math.sqrt(kt), 4 * math.sqrt(kt)), density=True
+        )
         mid = 0.5 * (edges[1:] + edges[:-1])
         ref = maxwell_component_pdf(mid, kt)
         assert np.max(np.abs(hist - ref)) < 0.04 * ref.max()
@@ -241,12 +259,18 @@ def test_chute_verdicts_steady_at_25_and_accelerating_at_30_degrees():
     s = meas.summary()
     assert s["transient_detected"]
     assert s["averaging_time"] > 10 * s["steady_correlation_time"]
-    assert s["steady_state"] == "steady", (s["steady_drift"], s["steady_trend"],
-                                           s["steady_trend_err"])
+    assert s["steady_state"] == "steady", (
+        s["steady_drift"],
+        s["steady_trend"],
+        s["steady_trend_err"],
+    )
     for seed in (1, 2, 3):
-        cfg = Config(seed=seed, system={"length": 10.5, "angle": 30.0},
-                     run={"collisions": None, "time": 300.0},
-                     measure={"max_transient_time": 200.0})
+        cfg = Config(
+            seed=seed,
+            system={"length": 10.5, "angle": 30.0},
+            run={"collisions": None, "time": 300.0},
+            measure={"max_transient_time": 200.0},
+        )
         sim = Simulation(cfg)
         meas = attach_standard(sim, cfg)
         meas.run()

@@ -22,15 +22,23 @@ from granflow.measure.statistics import NotComputedError
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def couette_config(closure="A", wall_speed=10.0, gravity=None, rows=8, columns=8,
-                   **sections) -> Config:
+def couette_config(
+    closure="A", wall_speed=10.0, gravity=None, rows=8, columns=8, **sections
+) -> Config:
     cfg = Config(
-        system={"kind": "couette", "length": 20.0, "height": 20.0, "wall_speed": wall_speed,
-                **({"gravity": gravity} if gravity is not None else {})},
+        system={
+            "kind": "couette",
+            "length": 20.0,
+            "height": 20.0,
+            "wall_speed": wall_speed,
+            **({"gravity": gravity} if gravity is not None else {}),
+        },
         initial={"rows": rows, "columns": columns, "flow_velocity": 0.0},
         collisions={"restitution": 0.6, "tangential_restitution": 0.0},
-        walls={"bottom": {"closure": closure, "restitution": 0.8},
-               "top": {"closure": closure, "restitution": 0.8}},
+        walls={
+            "bottom": {"closure": closure, "restitution": 0.8},
+            "top": {"closure": closure, "restitution": 0.8},
+        },
     )
     return cfg.updated(**sections) if sections else cfg
 
@@ -147,8 +155,9 @@ def test_steady_energy_input_is_dissipated(steady_typeA):
     work = float(np.sum(p.wall_work_rate))
     diss = p.dissipation_rate
     # per-area dissipation (rho_p units, rho_p = 1/pi) adds up to the cell's
-    assert float(np.sum(p.dissipation)) * 20.0 * (p.edges[1] - p.edges[0]) / math.pi \
-        == pytest.approx(diss)
+    assert float(np.sum(p.dissipation)) * 20.0 * (
+        p.edges[1] - p.edges[0]
+    ) / math.pi == pytest.approx(diss)
     err = float(np.hypot(*p.wall_work_rate_error))
     assert work > 0
     assert diss == pytest.approx(work, abs=4 * err + 0.02 * work)
@@ -175,8 +184,11 @@ def test_profile_raises_before_data():
 
 
 # --------------------------------------------------------------------------- examples
-@pytest.mark.parametrize("path", sorted((EXAMPLES / "couette").glob("*.toml"))
-                         + sorted((EXAMPLES / "shear").glob("nu*.toml")), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path",
+    sorted((EXAMPLES / "couette").glob("*.toml")) + sorted((EXAMPLES / "shear").glob("nu*.toml")),
+    ids=lambda p: p.name,
+)
 def test_examples_load_and_run(path):
     cfg = Config.load(path)
     assert cfg.collisions.restitution == 0.6
@@ -193,8 +205,18 @@ def test_granflow_run_typeA(tmp_path):
     from granflow.cli import app
 
     out = tmp_path / "run"
-    res = CliRunner().invoke(app, ["run", str(EXAMPLES / "couette" / "typeA.toml"), "--out",
-                                   str(out), "--collisions", "3000", "--quiet"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(EXAMPLES / "couette" / "typeA.toml"),
+            "--out",
+            str(out),
+            "--collisions",
+            "3000",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     s = json.loads((out / "summary.json").read_text())
     assert s["collisions"] >= 3000 and s["wall_collisions"] > 0  # + a transient if measured
@@ -210,17 +232,28 @@ def test_stress_agrees_with_the_measurement_package():
     sim = Simulation(couette_config())
     sim.run(collisions=10000)
     mine = sim.attach(ShearProfile(strip_width=2.0, sample_interval=0.1))
-    theirs = sim.attach(measure.StressProfile.for_simulation(sim, interval=0.1, strip_width=2.0,
-                                                             kernel="line"), Periodic(0.1))
+    theirs = sim.attach(
+        measure.StressProfile.for_simulation(sim, interval=0.1, strip_width=2.0, kernel="line"),
+        Periodic(0.1),
+    )
     sim.run(collisions=40000)
     tau = np.asarray(mine.shear_stress)
     assert theirs.n_strips == len(tau)
-    np.testing.assert_allclose(theirs.profile("sigma_xy"), -tau, rtol=0.005,
-                               atol=float(np.max(mine.shear_stress_error)))
-    np.testing.assert_allclose(theirs.profile("sigma_yy"), mine.normal_stress, rtol=0.005,
-                               atol=float(np.max(mine.normal_stress_error)))
+    np.testing.assert_allclose(
+        theirs.profile("sigma_xy"), -tau, rtol=0.005, atol=float(np.max(mine.shear_stress_error))
+    )
+    np.testing.assert_allclose(
+        theirs.profile("sigma_yy"),
+        mine.normal_stress,
+        rtol=0.005,
+        atol=float(np.max(mine.normal_stress_error)),
+    )
     for a, b in ((0, 0), (0, 1), (1, 0), (1, 1)):
         name = "sigma_" + "xy"[a] + "xy"[b]
-        np.testing.assert_allclose(theirs.profile(name), mine.stress[:, a, b], rtol=0.005,
-                                   atol=float(np.max(mine.stress_error[:, a, b])),
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            theirs.profile(name),
+            mine.stress[:, a, b],
+            rtol=0.005,
+            atol=float(np.max(mine.stress_error[:, a, b])),
+            err_msg=name,
+        )

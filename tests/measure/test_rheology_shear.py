@@ -32,10 +32,12 @@ from granflow.theory import chi_enskog_disks
 
 
 def shear_config(nu=0.5, rate=1.0, e=0.6, n_side=10, seed=1, **sections) -> Config:
-    cfg = Config(seed=seed,
-                 system={"kind": "shear", "solid_fraction": nu, "shear_rate": rate},
-                 initial={"rows": n_side, "columns": n_side, "flow_velocity": 0.0},
-                 collisions={"restitution": e, "tangential_restitution": 0.0})
+    cfg = Config(
+        seed=seed,
+        system={"kind": "shear", "solid_fraction": nu, "shear_rate": rate},
+        initial={"rows": n_side, "columns": n_side, "flow_velocity": 0.0},
+        collisions={"restitution": e, "tangential_restitution": 0.0},
+    )
     return cfg.updated(**sections) if sections else cfg
 
 
@@ -63,10 +65,12 @@ class Log:
 def _pair_across(rate=0.5, t0=1.3, lx=10.0, ly=10.0):
     """Disk 0 just below the top edge, disk 1 just above the bottom edge at the position
     where its sliding image above meets disk 0. Returns (config, state, U, dr)."""
-    cfg = Config(system={"kind": "shear", "length": lx, "height": ly, "shear_rate": rate},
-                 initial={"rows": 1, "columns": 2},
-                 collisions={"restitution": 0.6, "tangential_restitution": 0.0},
-                 engine={"v_min": 0.0})
+    cfg = Config(
+        system={"kind": "shear", "length": lx, "height": ly, "shear_rate": rate},
+        initial={"rows": 1, "columns": 2},
+        collisions={"restitution": 0.6, "tangential_restitution": 0.0},
+        engine={"v_min": 0.0},
+    )
     u = rate * ly
     dr = (u * t0) % lx  # the image above is shifted by +dr (and moves at +U)
     xi, yi = 3.0, ly - 1.05
@@ -101,17 +105,20 @@ def test_pair_across_the_sliding_edge_gets_the_image_velocity_shift():
     tc = (-b - math.sqrt(b * b - 4 * a * c)) / (2 * a)
     assert rec[0, L.L_T] == pytest.approx(t0 + tc, abs=1e-12)
     pi, pj = p0[0] + v0[0] * tc, img0 + vimg * tc
-    np.testing.assert_allclose(rec[0, [L.L_RX, L.L_RY]] * (1 if rec[0, L.L_I] == 0 else -1),
-                               pj - pi, atol=1e-12)
-    vi, vj, wi, wj = apply_pair_collision(pi, pj, v0[0], vimg, w0[0], w0[1], 1, 1, 1, 1,
-                                          0.5, 0.5, e=0.6, b=0.0)
+    np.testing.assert_allclose(
+        rec[0, [L.L_RX, L.L_RY]] * (1 if rec[0, L.L_I] == 0 else -1), pj - pi, atol=1e-12
+    )
+    vi, vj, wi, wj = apply_pair_collision(
+        pi, pj, v0[0], vimg, w0[0], w0[1], 1, 1, 1, 1, 0.5, 0.5, e=0.6, b=0.0
+    )
     got = sim.state.velocities
     np.testing.assert_allclose(got[0], vi, atol=1e-12)
     np.testing.assert_allclose(got[1], vj - np.array([u, 0.0]), atol=1e-12)
     np.testing.assert_allclose(sim.state.spin, [wi, wj], atol=1e-12)
     # the shift matters: the rule applied to the unshifted velocity gives something else
-    vi_no, _, wi_no, _ = apply_pair_collision(pi, pj, v0[0], v0[1], w0[0], w0[1], 1, 1, 1,
-                                              1, 0.5, 0.5, e=0.6, b=0.0)
+    vi_no, _, wi_no, _ = apply_pair_collision(
+        pi, pj, v0[0], v0[1], w0[0], w0[1], 1, 1, 1, 1, 0.5, 0.5, e=0.6, b=0.0
+    )
     assert np.max(np.abs(vi_no - vi)) > 0.1 and abs(wi_no - wi) > 0.1
 
 
@@ -225,8 +232,9 @@ def test_energy_bookkeeping_would_catch_a_wrong_boundary_term():
     sim.run(collisions=10000)
     t = eb.terms()
     assert abs(t.kinetic_change - (t.crossing_jumps - t.dissipation)) > 1e3 * t.residual
-    assert abs(t.kinetic_change - (t.crossing_jumps + t.image_work + t.dissipation)) \
-        > 1e3 * t.residual
+    assert (
+        abs(t.kinetic_change - (t.crossing_jumps + t.image_work + t.dissipation)) > 1e3 * t.residual
+    )
 
 
 # --------------------------------------------------------------------------- steady rheology
@@ -239,9 +247,9 @@ def test_shear_work_equals_dissipation(steady_nu05):
     r = steady_nu05
     assert r.energy_ratio == pytest.approx(1.0, abs=3 * r.energy_ratio_err + 1e-3)
     assert r.energy_ratio_err < 0.02
-    assert r.shear_work_rate == pytest.approx(r.dissipation_rate,
-                                              abs=3 * math.hypot(r.shear_work_rate_err,
-                                                                 r.dissipation_rate_err))
+    assert r.shear_work_rate == pytest.approx(
+        r.dissipation_rate, abs=3 * math.hypot(r.shear_work_rate_err, r.dissipation_rate_err)
+    )
     # the check can fail: the collisional stress alone does too little work
     a = r.n_particles * math.pi / r.solid_fraction
     w_coll = -r.collisional_stress[0, 1] / math.pi * r.shear_rate * a  # rho_p = 1/pi
@@ -266,8 +274,9 @@ def test_results_raise_before_data():
     with pytest.raises(NotComputedError):
         obs.result()
     with pytest.raises(ValueError, match="Lees-Edwards"):
-        Simulation(Config(system={"kind": "box", "solid_fraction": 0.3},
-                          initial={"rows": 4, "columns": 4})).attach(SimpleShear())
+        Simulation(
+            Config(system={"kind": "box", "solid_fraction": 0.3}, initial={"rows": 4, "columns": 4})
+        ).attach(SimpleShear())
 
 
 def test_bagnold_rheology_across_solid_fraction():
@@ -275,8 +284,7 @@ def test_bagnold_rheology_across_solid_fraction():
     temperature falls from 0.3 to 0.5, chi(nu) rises and exceeds the dilute-gas value nu/2.
     (At nu = 0.7 and eps_p = 0.6 the scaled temperature rises again, about 0.7-0.8 against
     0.62 at 0.5, with large fluctuations: the flow is near ordering.)"""
-    res = shear_sweep([0.3, 0.5, 0.7], base=shear_config(), transient=15_000,
-                      collisions=50_000)
+    res = shear_sweep([0.3, 0.5, 0.7], base=shear_config(), transient=15_000, collisions=50_000)
     nus = [r.solid_fraction for r in res]
     yy = [r.bagnold[1, 1] for r in res]
     mu = [r.friction for r in res]
@@ -295,8 +303,9 @@ def test_bagnold_rheology_across_solid_fraction():
 
 def test_fig4_chi_points_runs_shear_and_couette():
     """The reproduction's entry point, in a short form."""
-    pts = fig4_chi_points([0.3, 0.5], couette=[couette_config("B")], transient=3000,
-                          collisions=12000)
+    pts = fig4_chi_points(
+        [0.3, 0.5], couette=[couette_config("B")], transient=3000, collisions=12000
+    )
     assert set(pts.source) == {"shear", "couette"} and len(pts) >= 4
     assert "couette B U=10" in set(pts.label)
     assert np.all(np.isfinite(pts.chi)) and np.all(pts.chi_err > 0)

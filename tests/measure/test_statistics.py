@@ -27,16 +27,20 @@ from tests.conftest import box_config
 
 
 def shear_config(nu=0.5) -> Config:
-    return Config(system={"kind": "shear", "solid_fraction": nu, "shear_rate": 1.0},
-                  initial={"rows": 10, "columns": 10, "flow_velocity": 0.0},
-                  collisions={"restitution": 0.6})
+    return Config(
+        system={"kind": "shear", "solid_fraction": nu, "shear_rate": 1.0},
+        initial={"rows": 10, "columns": 10, "flow_velocity": 0.0},
+        collisions={"restitution": 0.6},
+    )
 
 
 def couette_config() -> Config:
-    return Config(system={"kind": "couette", "length": 20.0, "height": 20.0,
-                          "wall_speed": 10.0},
-                  initial={"rows": 8, "columns": 8, "flow_velocity": 0.0},
-                  collisions={"restitution": 0.6}, walls={"bottom": {"restitution": 0.8}})
+    return Config(
+        system={"kind": "couette", "length": 20.0, "height": 20.0, "wall_speed": 10.0},
+        initial={"rows": 8, "columns": 8, "flow_velocity": 0.0},
+        collisions={"restitution": 0.6},
+        walls={"bottom": {"restitution": 0.8}},
+    )
 
 
 def records(theta, gn=None, gt=None, y=None, wall=None):
@@ -86,8 +90,11 @@ def test_blocks_merge_pairwise_and_keep_the_sums():
 def test_excess_kurtosis_and_its_error(dist, kurt):
     rng = np.random.default_rng(7)
     st = CollisionStatistics(box=(10.0, 10.0))
-    draw = {"normal": lambda n: rng.normal(0, 1, n), "uniform": lambda n: rng.uniform(-1, 1, n),
-            "laplace": lambda n: rng.laplace(0, 1, n)}[dist]
+    draw = {
+        "normal": lambda n: rng.normal(0, 1, n),
+        "uniform": lambda n: rng.uniform(-1, 1, n),
+        "laplace": lambda n: rng.laplace(0, 1, n),
+    }[dist]
     for _ in range(400):
         pos = rng.uniform(0, 10, size=(50, 2))
         st.sample(pos, np.column_stack([draw(50), draw(50)]))
@@ -140,12 +147,14 @@ def test_impacts_per_region_and_wall_filter():
     gn = np.where(y < 5, 1.0, 3.0)
     wall = rng.uniform(size=n) < 0.2
     st = CollisionStatistics(strips=2, box=(10.0, 10.0)).compute(
-        records(rng.uniform(0, math.pi, n), gn=gn, y=y, wall=wall))
+        records(rng.uniform(0, math.pi, n), gn=gn, y=y, wall=wall)
+    )
     assert st.n_collisions.sum() == (~wall).sum()
     np.testing.assert_allclose(st.gn_mean, [1.0, 3.0])
     assert np.all(st.gn_mean_error < 1e-12)
     walls = CollisionStatistics(strips=2, include="walls", box=(10.0, 10.0)).compute(
-        records(rng.uniform(0, math.pi, n), y=y, wall=wall))
+        records(rng.uniform(0, math.pi, n), y=y, wall=wall)
+    )
     assert walls.n_collisions.sum() == wall.sum()
 
 
@@ -191,8 +200,7 @@ def test_equilibrium_gas_is_maxwellian(equilibrium):
     var, var_e = st.velocity_variance[0], st.velocity_variance_error[0]
     assert var[0] == pytest.approx(var[1], abs=3 * math.hypot(*var_e))
     for c in (0, 1):
-        assert z2(st.velocity_pdf[0, :, c], st.maxwellian_pdf, st.velocity_pdf_error[0, :, c]) \
-            < 2.0
+        assert z2(st.velocity_pdf[0, :, c], st.maxwellian_pdf, st.velocity_pdf_error[0, :, c]) < 2.0
     assert t > 0
 
 
@@ -204,8 +212,9 @@ def test_equilibrium_impacts_follow_kinetic_theory(equilibrium):
     assert np.all(np.abs(m) < 4 * me)
     assert z2(st.angle_pdf[0], 1 / math.pi, st.angle_pdf_error[0]) < 2.0
     # flux-weighted impact velocities: <g_n> = sqrt(pi T / 2), <g_n^2> = 2 T
-    assert st.gn_mean[0] == pytest.approx(math.sqrt(math.pi * t / 2),
-                                          abs=4 * st.gn_mean_error[0] + 0.005 * st.gn_mean[0])
+    assert st.gn_mean[0] == pytest.approx(
+        math.sqrt(math.pi * t / 2), abs=4 * st.gn_mean_error[0] + 0.005 * st.gn_mean[0]
+    )
     assert st.gn_rms[0] ** 2 == pytest.approx(2 * t, rel=0.02)
     e = st.gn_edges
     ref = flux_weighted_normal_pdf(0.5 * (e[1:] + e[:-1]), t)

@@ -193,8 +193,10 @@ def test_every_verdict_says_what_it_means_and_what_to_change():
     rng = np.random.default_rng(4)
     t = np.arange(20000) * 0.05
     noise = 0.3 * _ar1(len(t), 0.95, rng)
-    seen = {SteadyState().compute(t, {"u": 5.0 + a * t + noise}, truncate=False).verdict
-            for a in (-0.01, 0.0, 0.01)}
+    seen = {
+        SteadyState().compute(t, {"u": 5.0 + a * t + noise}, truncate=False).verdict
+        for a in (-0.01, 0.0, 0.01)
+    }
     seen.add(SteadyState().compute(t[:50], {"u": noise[:50]}).verdict)
     assert seen == set(VERDICT_NOTES)
     assert "L = 10.5 R" in VERDICT_NOTES["decelerating"]
@@ -223,6 +225,7 @@ def test_depth_profile_of_fixed_disks():
     om = (0.5 * a0 - 0.5 * a1) / (a0 + a1)
     assert prof.omega[k] == pytest.approx(om)
     assert prof.Trot[k] == pytest.approx(0.5 * (0.25 - om**2))  # k R^2 <omega'^2>
+
     # overburden: cos(alpha) * (disk area above y) / L, averaged over each strip
     def above(y):
         return sum(circle_strip_area(yc, 1.0, y, 50.0) for yc in pos[:, 1])
@@ -239,26 +242,52 @@ def test_stress_of_single_collisions_integrates_to_line_of_centres():
     """Whatever the kernel, sum_k sigma_k w L T = r (x) P for one collision."""
     for kernel in ("line", "disk"):
         grid = StripGrid(0.0, 0.25, 10.0)
-        sp = StressProfile(grid, interval=2.0, wall_velocities=[0.0], wall_sides=[1],
-                           kernel=kernel, rho_p=1.0)
+        sp = StressProfile(
+            grid, interval=2.0, wall_velocities=[0.0], wall_sides=[1], kernel=kernel, rho_p=1.0
+        )
         rec = np.zeros((3, L.N_LOG))
         # pair: i at y = 1.2, j at y = 2.9 (branch (1.0, 1.7) normalized to 2 R)
         br = np.array([1.0, 1.7]) / np.hypot(1.0, 1.7) * 2.0
-        rec[0, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI]] = \
-            [0, 1, 0.3, 0.8, br[0], br[1], 1.2]
+        rec[0, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI]] = [
+            0,
+            1,
+            0.3,
+            0.8,
+            br[0],
+            br[1],
+            1.2,
+        ]
         rec[0, L.L_YJ] = 1.2 + br[1]
         rec[0, L.L_DE] = 0.25
         # a horizontal contact at y = 5
-        rec[1, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI, L.L_YJ]] = \
-            [0, 1, 1.0, 0.1, 2.0, 0.0, 5.0, 5.0]
+        rec[1, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI, L.L_YJ]] = [
+            0,
+            1,
+            1.0,
+            0.1,
+            2.0,
+            0.0,
+            5.0,
+            5.0,
+        ]
         # a wall collision of particle 0 at the floor
-        rec[2, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI, L.L_YJ, L.L_DE]] = \
-            [0, -1, -0.2, 0.9, 0.0, 1.0, 1.0, 0.0, 0.1]
+        rec[2, [L.L_I, L.L_J, L.L_PX, L.L_PY, L.L_RX, L.L_RY, L.L_YI, L.L_YJ, L.L_DE]] = [
+            0,
+            -1,
+            -0.2,
+            0.9,
+            0.0,
+            1.0,
+            1.0,
+            0.0,
+            0.1,
+        ]
         pos = np.array([[1.0, 20.0], [5.0, 20.0]])  # far away: no kinetic part there
         sp.compute(rec, pos, np.zeros((2, 2)), np.ones(2), np.ones(2))
         w, lx, dt = 0.25, 10.0, 2.0
-        tot = {c: sp.profile(f"sigma_{c}_col").sum() * w * lx * dt
-               for c in ("xx", "xy", "yx", "yy")}
+        tot = {
+            c: sp.profile(f"sigma_{c}_col").sum() * w * lx * dt for c in ("xx", "xy", "yx", "yy")
+        }
         assert tot["xx"] == pytest.approx(br[0] * 0.3 + 2.0 * 1.0)
         assert tot["xy"] == pytest.approx(br[1] * 0.3 + 1.0 * -0.2)
         assert tot["yx"] == pytest.approx(br[0] * 0.8 + 2.0 * 0.1)
@@ -273,8 +302,14 @@ def test_stress_of_single_collisions_integrates_to_line_of_centres():
         assert sc["wall_impulse_ratio"] == pytest.approx(0.2 / 0.9)
         assert sc["pair_collision_rate"] == pytest.approx(1.0)
     # line kernel: the wall segment [0, 1] shares equally among strips 0..3
-    sp_line = StressProfile(StripGrid(0.0, 0.25, 10.0), 1.0, wall_velocities=[0.0],
-                            wall_sides=[1], kernel="line", rho_p=1.0)
+    sp_line = StressProfile(
+        StripGrid(0.0, 0.25, 10.0),
+        1.0,
+        wall_velocities=[0.0],
+        wall_sides=[1],
+        kernel="line",
+        rho_p=1.0,
+    )
     r1 = np.zeros((1, L.N_LOG))
     r1[0, [L.L_I, L.L_J, L.L_PY, L.L_RY, L.L_YI, L.L_YJ]] = [0, -1, 1.0, 1.0, 1.0, 0.0]
     sp_line.compute(r1, np.array([[0.0, 30.0]]), np.zeros((1, 2)), np.ones(1), np.ones(1))

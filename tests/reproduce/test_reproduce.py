@@ -41,10 +41,16 @@ def test_cases_cover_the_papers_figures():
     figs = {f for c in C.CASES for f in c.figures}
     assert {"2", "3", "4", "5", "6", "7", "8", "9", "10", "11"} <= figs
     base = C.case("a30").config(1)
-    assert (base.system.angle, base.system.length, base.initial.rows, base.initial.columns,
-            base.collisions.restitution, base.walls.bottom.restitution,
-            base.walls.bottom.closure, base.particles.inertia_factor) == \
-        (30.0, 10.0, 10, 4, 0.6, 0.8, "A", 0.5)
+    assert (
+        base.system.angle,
+        base.system.length,
+        base.initial.rows,
+        base.initial.columns,
+        base.collisions.restitution,
+        base.walls.bottom.restitution,
+        base.walls.bottom.closure,
+        base.particles.inertia_factor,
+    ) == (30.0, 10.0, 10, 4, 0.6, 0.8, "A", 0.5)
     for c in C.CASES:
         cfg = c.config(c.seeds[0])
         if c.protocol == "steady" and not c.overrides.get("_long"):
@@ -70,8 +76,7 @@ def test_quick_scaling_keeps_the_protocol():
 def test_strip_profiles_conserve_area_and_overburden():
     rng = np.random.default_rng(3)
     L, n = 10.0, 40
-    p = StripProfiles(L, 30.0, 0.5, strip_width=0.5, interval=1.0, max_blocks=8,
-                      block_samples=1)
+    p = StripProfiles(L, 30.0, 0.5, strip_width=0.5, interval=1.0, max_blocks=8, block_samples=1)
     for _ in range(64):
         pos = np.column_stack([rng.uniform(0, L, n), rng.uniform(1, 30, n)])
         vel = rng.normal(size=(n, 2)) + [5.0, 0.0]
@@ -123,8 +128,19 @@ def test_coarsen_total_variance_and_means():
     u = np.array([1.0, 3.0, 2.0, 4.0, 5.0, 5.0, 6.0, 8.0])
     n = np.array([1.0, 3.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0])
     Tuu = np.full(8, 0.5)
-    p = _profile(y, nu=n / 4, n=n, u=u, v=np.zeros(8), omega=np.zeros(8), Tuu=Tuu,
-                 Tvv=np.zeros(8), Trot=np.zeros(8), T=Tuu, P=np.linspace(2, 0, 8))
+    p = _profile(
+        y,
+        nu=n / 4,
+        n=n,
+        u=u,
+        v=np.zeros(8),
+        omega=np.zeros(8),
+        Tuu=Tuu,
+        Tvv=np.zeros(8),
+        Trot=np.zeros(8),
+        T=Tuu,
+        P=np.linspace(2, 0, 8),
+    )
     c = coarsen(p, 2.0)
     assert c.y.tolist() == [1.0, 3.0]
     m0 = (n[:4] @ u[:4]) / n[:4].sum()
@@ -141,8 +157,18 @@ def test_metrics_of_a_paper_like_profile():
     nu = np.array([0.2, 0.5, 0.6, 0.64, 0.64, 0.64, 0.6, 0.5, 0.3, 0.1, 0.02, 0.0, 0, 0, 0, 0])
     u = np.linspace(40, 80, 16)
     T = np.r_[100.0, 40.0, np.full(14, 10.0)]
-    p = _profile(y, nu=nu, n=nu / math.pi, u=u, v=np.zeros(16), omega=np.full(16, -20.0),
-                 T=T, Tuu=T / 2, Tvv=T / 2, P=np.linspace(5, 0, 16))
+    p = _profile(
+        y,
+        nu=nu,
+        n=nu / math.pi,
+        u=u,
+        v=np.zeros(16),
+        omega=np.full(16, -20.0),
+        T=T,
+        Tuu=T / 2,
+        Tvv=T / 2,
+        P=np.linspace(5, 0, 16),
+    )
     m = metrics(p)
     assert m["u_slip"][0] == pytest.approx(40.0)
     assert m["slip_ratio"][0] == pytest.approx(40.0 / u[nu >= 0.05].max())
@@ -200,8 +226,10 @@ def test_reproduce_tiny(tmp_path, monkeypatch):
 
     monkeypatch.setenv("GRANFLOW_REPRODUCE_SCALE", "0.002")
     out = tmp_path / "repro"
-    r = CliRunner().invoke(app, ["reproduce", "campbell1985", "--out", str(out), "--quick",
-                                 "--jobs", "2", "--seeds", "1"])
+    r = CliRunner().invoke(
+        app,
+        ["reproduce", "campbell1985", "--out", str(out), "--quick", "--jobs", "2", "--seeds", "1"],
+    )
     assert r.exit_code == 0, r.output
     _check_report(out)
     res = json.loads((out / "results.json").read_text())
@@ -239,15 +267,29 @@ def test_seeds_that_arrest_are_told_apart_from_the_one_that_flows(tmp_path):
     nu = np.full(8, 0.5)
 
     def run(seed, u, state):
-        p = _profile(y, nu=nu, n=nu, u=np.full(8, u), v=np.zeros(8), omega=np.zeros(8),
-                     T=np.ones(8), Tuu=np.ones(8), Tvv=np.ones(8), P=np.ones(8))
+        p = _profile(
+            y,
+            nu=nu,
+            n=nu,
+            u=np.full(8, u),
+            v=np.zeros(8),
+            omega=np.zeros(8),
+            T=np.ones(8),
+            Tuu=np.ones(8),
+            Tvv=np.ones(8),
+            P=np.ones(8),
+        )
         return Run("c", seed, tmp_path, {"state": state}, p, None)
 
     def _measures(rs):
         return {id(r): metrics(coarsen(r.profile, 2.0, 0.5)) for r in rs}
 
-    runs = [run(1, 3.1, "steady"), run(2, 68.6, "steady"), run(3, 3.5, "steady"),
-            run(4, 10.0, "accelerating")]
+    runs = [
+        run(1, 3.1, "steady"),
+        run(2, 68.6, "steady"),
+        run(3, 3.5, "steady"),
+        run(4, 10.0, "accelerating"),
+    ]
     _mark_arrested(runs, _measures(runs))
     assert [r.state for r in runs] == ["arrested", "steady", "arrested", "accelerating"]
     assert "3.1 vs 68.6" in runs[0].summary["error"]
@@ -268,9 +310,19 @@ def _analysis_of(metrics_by_case: dict[str, dict[str, float]]):
     an = Analysis.__new__(Analysis)
     an.out, an.chi_runs = None, []
     p = _profile([1.0, 3.0], nu=[0.5, 0.5])
-    an.cases = {n: CaseResult(types.SimpleNamespace(name=n), [], "steady", [], p, p, p,
-                              {k: (v, 0.0) for k, v in m.items()})
-                for n, m in metrics_by_case.items()}
+    an.cases = {
+        n: CaseResult(
+            types.SimpleNamespace(name=n),
+            [],
+            "steady",
+            [],
+            p,
+            p,
+            p,
+            {k: (v, 0.0) for k, v in m.items()},
+        )
+        for n, m in metrics_by_case.items()
+    }
     return an
 
 

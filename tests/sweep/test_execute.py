@@ -25,8 +25,7 @@ from .conftest import QUICK_BASE, deterministic
 
 
 def _files(out: Path, sweep: Sweep) -> dict[str, dict]:
-    return {p.key: json.loads((out / p.key / "summary.json").read_text())
-            for p in sweep.points()}
+    return {p.key: json.loads((out / p.key / "summary.json").read_text()) for p in sweep.points()}
 
 
 def _profiles(run_dir: Path):
@@ -64,8 +63,7 @@ def test_failed_run_is_recorded_and_retried(tmp_path):
     meta = json.loads((out / "sweep.json").read_text())
     st = {p["key"]: p["status"] for p in meta["points"]}
     assert st[bad.key] == "failed" and list(st.values()).count("done") == 1
-    assert "IsADirectoryError" in next(p["error"] for p in meta["points"]
-                                       if p["key"] == bad.key)
+    assert "IsADirectoryError" in next(p["error"] for p in meta["points"] if p["key"] == bad.key)
     ds = gather(out)
     assert list(ds["status"].values) == ["done", "failed"]
     assert "IsADirectoryError" in str(ds["error"].values[1])
@@ -98,10 +96,21 @@ def killed_and_resumed(tmp_path_factory):
     out = tmp / "out"
     sweep = Sweep.from_toml(spec)
     keys = [p.key for p in sweep.points()]
-    cmd = [sys.executable, "-c", "from granflow.cli import main; main()", "sweep", str(spec),
-           "--out", str(out), "--workers", "1", "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-c",
+        "from granflow.cli import main; main()",
+        "sweep",
+        str(spec),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
@@ -123,8 +132,15 @@ def killed_and_resumed(tmp_path_factory):
     done = {k for k in keys if run_status(out / k) == "done"}
     mtimes = {k: (out / k / "summary.json").stat().st_mtime_ns for k in done}
     result = sweep.run(out, workers=1)
-    return types.SimpleNamespace(sweep=sweep, out=out, keys=keys, done_before=done,
-                                 mtimes=mtimes, result=result, orphans=orphans)
+    return types.SimpleNamespace(
+        sweep=sweep,
+        out=out,
+        keys=keys,
+        done_before=done,
+        mtimes=mtimes,
+        result=result,
+        orphans=orphans,
+    )
 
 
 def test_killed_sweep_resumes_only_the_missing_runs(killed_and_resumed):

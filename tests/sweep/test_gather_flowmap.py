@@ -90,8 +90,9 @@ def test_flowmap_axes_selection(tmp_path):
 
 def test_flowmap_figure_and_cli(tmp_path):
     # velocity from the summaries, holdup from the config (N m / L): no profiles
-    make_fake_sweep(tmp_path, angles=(20, 40), eps=(0.5, 0.9), seeds=(1,), profiles=False,
-                    velocity_key=True)
+    make_fake_sweep(
+        tmp_path, angles=(20, 40), eps=(0.5, 0.9), seeds=(1,), profiles=False, velocity_key=True
+    )
     res = CliRunner().invoke(app, ["flowmap", str(tmp_path), "--out", str(tmp_path / "m")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "m.png").stat().st_size > 10_000

@@ -43,8 +43,7 @@ def fake_runs(monkeypatch):
         return {}
 
     monkeypatch.setattr("granflow.runner.execute", execute)
-    monkeypatch.setattr(W, "warm", lambda toml, collisions=200: {"seconds": 0.0,
-                                                                 **W.cache_info()})
+    monkeypatch.setattr(W, "warm", lambda toml, collisions=200: {"seconds": 0.0, **W.cache_info()})
     return seen
 
 
@@ -95,9 +94,10 @@ def test_cli_sweep_errors_and_dry_run(tmp_path):
     assert "collisions.restitution = 1.7" in res.output
     assert not (tmp_path / "o").exists()  # nothing started
     good = tmp_path / "good.toml"
-    good.write_text('[base]\nrun = {collisions = 100}\n[axes]\nseed = [1, 2]\n'
-                    '"system.angle" = {start = 20, stop = 30, step = 10}\n')
-    res = CliRunner().invoke(app, ["sweep", str(good), "--out", str(tmp_path / "o"),
-                                   "--dry-run"])
+    good.write_text(
+        "[base]\nrun = {collisions = 100}\n[axes]\nseed = [1, 2]\n"
+        '"system.angle" = {start = 20, stop = 30, step = 10}\n'
+    )
+    res = CliRunner().invoke(app, ["sweep", str(good), "--out", str(tmp_path / "o"), "--dry-run"])
     assert res.exit_code == 0, res.output
     assert res.output.count("pending") == 4 and "seed=2 angle=30" in res.output

@@ -51,20 +51,28 @@ def test_base_from_file_and_hash(tmp_path):
     assert p.config.canonical_toml() != s.points()[1].config.canonical_toml()
 
 
-@pytest.mark.parametrize("axes, words", [
-    ({"collisions.restitution": [0.5, 1.5]}, ["collisions.restitution = 1.5", "less than"]),
-    ({"system.angle": [30, "steep"]}, ["system.angle = 'steep'"]),
-    ({"system.angel": [30]}, ["system.angel", "no field 'angel'", "angle"]),
-    ({"walls.bottom": [1]}, ["section", "walls.bottom.restitution"]),
-    ({"seed": []}, ["seed", "empty"]),
-    ({"seed": 3}, ["seed", "list"]),
-    ({"seed": [1, 1]}, ["seed", "more than once"]),
-    ({"system.angle": {"start": 20, "stop": 30}}, ["exactly one of num and step"]),
-    ({"system.angle": {"start": 20, "stop": 30, "num": 0}}, ["num = 0"]),
-    ({"initial.columns": [4, 20]}, ["axis initial.columns = 20", "overlap"]),
-    ({"system.length": [9, 10], "particles.radius": [1.0, 1.2]},  # each value fine, one pair not
-     ["point (system.length=9.0, particles.radius=1.2)", "overlap"]),
-])
+@pytest.mark.parametrize(
+    "axes, words",
+    [
+        ({"collisions.restitution": [0.5, 1.5]}, ["collisions.restitution = 1.5", "less than"]),
+        ({"system.angle": [30, "steep"]}, ["system.angle = 'steep'"]),
+        ({"system.angel": [30]}, ["system.angel", "no field 'angel'", "angle"]),
+        ({"walls.bottom": [1]}, ["section", "walls.bottom.restitution"]),
+        ({"seed": []}, ["seed", "empty"]),
+        ({"seed": 3}, ["seed", "list"]),
+        ({"seed": [1, 1]}, ["seed", "more than once"]),
+        ({"system.angle": {"start": 20, "stop": 30}}, ["exactly one of num and step"]),
+        ({"system.angle": {"start": 20, "stop": 30, "num": 0}}, ["num = 0"]),
+        ({"initial.columns": [4, 20]}, ["axis initial.columns = 20", "overlap"]),
+        (
+            {
+                "system.length": [9, 10],
+                "particles.radius": [1.0, 1.2],
+            },  # each value fine, one pair not
+            ["point (system.length=9.0, particles.radius=1.2)", "overlap"],
+        ),
+    ],
+)
 def test_bad_axes_are_reported_before_any_work(axes, words):
     with pytest.raises(SweepError) as e:
         Sweep(Config(), axes)

@@ -12,8 +12,10 @@ from granflow.validate._core import compare
 
 
 @pytest.mark.parametrize("closure", CH.CLOSURES)
-@pytest.mark.parametrize("check", [CH.check_steady, CH.check_wall_impulse_ratio,
-                                   CH.check_wall_normal_rate, CH.check_dissipation])
+@pytest.mark.parametrize(
+    "check",
+    [CH.check_steady, CH.check_wall_impulse_ratio, CH.check_wall_normal_rate, CH.check_dissipation],
+)
 def test_balances(check, closure):
     r = check(closure=closure)
     assert r.passed, r

@@ -43,8 +43,16 @@ def test_z_resolves_a_small_density_error():
     the contact distance or in the impulses would fail the check)."""
     z, se, run = E.compressibility(0.5)
     wrong = float(theory.kolafa_rottner_Z(0.51))
-    bad = compare("Z", "q", z, se, wrong, "", allowance=E._finite_size_allowance(run.n) * wrong,
-                  n_particles=run.n)
+    bad = compare(
+        "Z",
+        "q",
+        z,
+        se,
+        wrong,
+        "",
+        allowance=E._finite_size_allowance(run.n) * wrong,
+        n_particles=run.n,
+    )
     assert not bad.passed
 
 

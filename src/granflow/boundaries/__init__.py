@@ -64,8 +64,16 @@ class Boundary:
     def y0(self) -> float:
         return 0.0
 
-    def compile(self, max_radius: float, cell_size: float | None, tc: float, tol: float,
-                debug: bool, v_min: float = 0.0, regrid: int = 0):
+    def compile(
+        self,
+        max_radius: float,
+        cell_size: float | None,
+        tc: float,
+        tol: float,
+        debug: bool,
+        v_min: float = 0.0,
+        regrid: int = 0,
+    ):
         """Return ``(geom_f, geom_i, walls)`` for the event loop."""
         d = 2.0 * max_radius
         w = max(d, cell_size or d)
@@ -93,13 +101,15 @@ class Boundary:
         return gf, gi, walls
 
 
-def chute(length: float, angle_deg: float, bottom: Wall, grid_height: float,
-          g: float = 1.0) -> Boundary:
+def chute(
+    length: float, angle_deg: float, bottom: Wall, grid_height: float, g: float = 1.0
+) -> Boundary:
     """The paper's chute: periodic in x (period ``length``), a floor at y = 0, open top,
     gravity ``g (sin alpha, -cos alpha)``. ``grid_height`` only sizes the cell grid."""
     a = math.radians(angle_deg)
-    return Boundary("chute", length, grid_height, False, (g * math.sin(a), -g * math.cos(a)),
-                    (bottom,))
+    return Boundary(
+        "chute", length, grid_height, False, (g * math.sin(a), -g * math.cos(a)), (bottom,)
+    )
 
 
 def box(lx: float, ly: float, gravity: tuple[float, float] = (0.0, 0.0)) -> Boundary:
@@ -107,15 +117,17 @@ def box(lx: float, ly: float, gravity: tuple[float, float] = (0.0, 0.0)) -> Boun
     return Boundary("box", lx, ly, True, gravity, ())
 
 
-def couette(length: float, gap: float, bottom: Wall, top: Wall,
-            gravity: tuple[float, float] = (0.0, 0.0)) -> Boundary:
+def couette(
+    length: float, gap: float, bottom: Wall, top: Wall, gravity: tuple[float, float] = (0.0, 0.0)
+) -> Boundary:
     """Two flat walls, at y = 0 and y = ``gap``, periodic in x; the walls' velocities are
     their own (``Wall.velocity``)."""
     return Boundary("couette", length, gap, False, gravity, (bottom, top))
 
 
-def lees_edwards(lx: float, ly: float, shear_rate: float,
-                 gravity: tuple[float, float] = (0.0, 0.0)) -> Boundary:
+def lees_edwards(
+    lx: float, ly: float, shear_rate: float, gravity: tuple[float, float] = (0.0, 0.0)
+) -> Boundary:
     """Unbounded simple shear: periodic in x, sliding periodic (Lees-Edwards) in y. The
     image above moves at ``+shear_rate * ly`` along x, so the mean flow is
     ``u = shear_rate * y`` (+ a constant). A pair that meets across the sliding boundary

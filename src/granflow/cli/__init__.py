@@ -18,7 +18,6 @@ app = typer.Typer(
 )
 
 
-
 #: Where a bug is reported (the message of the safety net in :func:`main`).
 REPORT_TO = "the granflow issue tracker (with the command, this message and the config)"
 #: Setting this environment variable to anything but "" or "0" shows tracebacks.
@@ -32,8 +31,13 @@ def debug_enabled() -> bool:
 
 
 @app.callback()
-def _root(debug: bool = typer.Option(False, "--debug", help="show the full traceback of an "
-                                     f"unexpected error (or set {DEBUG_ENV}=1)")) -> None:
+def _root(
+    debug: bool = typer.Option(
+        False,
+        "--debug",
+        help=f"show the full traceback of an unexpected error (or set {DEBUG_ENV}=1)",
+    ),
+) -> None:
     """granflow: event-driven simulation of rapid granular flows."""
     if debug:
         os.environ[DEBUG_ENV] = "1"
@@ -82,9 +86,12 @@ def _report(err: BaseException) -> int:
         where = f" in {Path(f.filename).name}:{f.lineno} ({f.name})"
     msg = str(err).strip().splitlines()
     first = msg[0] if msg else ""
-    lines = [f"error: unexpected {type(err).__name__}{where}" + (f": {first}" if first else "")
-             + f". This is a bug in granflow; please report it to {REPORT_TO}. Run again "
-             f"with --debug (granflow --debug ...) or {DEBUG_ENV}=1 for the traceback."]
+    lines = [
+        f"error: unexpected {type(err).__name__}{where}"
+        + (f": {first}" if first else "")
+        + f". This is a bug in granflow; please report it to {REPORT_TO}. Run again "
+        f"with --debug (granflow --debug ...) or {DEBUG_ENV}=1 for the traceback."
+    ]
     try:  # the safety net must not fail itself
         from ..io.rundir import ERROR
 

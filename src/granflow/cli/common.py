@@ -69,19 +69,29 @@ def progress_display(label: str, quiet: bool = False):
         from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
         from rich.progress import Progress as RichProgress
 
-        with RichProgress(TextColumn("[bold]{task.description}"), BarColumn(),
-                          TextColumn("{task.fields[detail]}", markup=False),
-                          TextColumn("t={task.fields[t]:.1f}"),
-                          TextColumn("{task.fields[rate]:.3g} coll/s"),
-                          TimeRemainingColumn(), transient=False) as bar:
+        with RichProgress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.fields[detail]}", markup=False),
+            TextColumn("t={task.fields[t]:.1f}"),
+            TextColumn("{task.fields[rate]:.3g} coll/s"),
+            TimeRemainingColumn(),
+            transient=False,
+        ) as bar:
             task = bar.add_task(label, total=1.0, t=0.0, detail="", rate=0.0)
 
             def cb(p: Progress) -> None:
                 # a phase's own progress; the transient (no known end) pulses
                 f = p.phase_fraction if p.phase else p.fraction
-                bar.update(task, description=f"{label} {p.phase}".strip(),
-                           total=None if f is None else 1.0, completed=f or 0.0,
-                           t=p.time, detail=progress_text(p), rate=p.collisions_per_second)
+                bar.update(
+                    task,
+                    description=f"{label} {p.phase}".strip(),
+                    total=None if f is None else 1.0,
+                    completed=f or 0.0,
+                    t=p.time,
+                    detail=progress_text(p),
+                    rate=p.collisions_per_second,
+                )
 
             yield cb
     else:
@@ -91,10 +101,12 @@ def progress_display(label: str, quiet: bool = False):
             now = time.monotonic()
             if now - last[0] >= 5.0 or p.phase != last[1] or p.fraction >= 1.0:
                 last[0], last[1] = now, p.phase
-                rate = (f"  {p.collisions_per_second:.3g} coll/s" if p.phase != "writing"
-                        else "")
-                typer.echo(f"{label}: {progress_text(p)}  t={p.time:.2f}  "
-                           f"collisions={p.collisions:,d}{rate}", err=True)
+                rate = f"  {p.collisions_per_second:.3g} coll/s" if p.phase != "writing" else ""
+                typer.echo(
+                    f"{label}: {progress_text(p)}  t={p.time:.2f}  "
+                    f"collisions={p.collisions:,d}{rate}",
+                    err=True,
+                )
 
         yield cb
 

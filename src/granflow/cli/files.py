@@ -33,10 +33,14 @@ def _existing_dir(directory: Path) -> Path:
 def resume(
     directory: Path = typer.Argument(..., help="run directory (holding checkpoint.h5)"),
     config: Path | None = typer.Option(
-        None, "--config", help="use this config instead of the checkpoint's own (refused if "
-        "it simulates something else, unless --force)"),
-    force: bool = typer.Option(False, "--force", help="accept a different config, or "
-                               "measurements that cannot be restored"),
+        None,
+        "--config",
+        help="use this config instead of the checkpoint's own (refused if "
+        "it simulates something else, unless --force)",
+    ),
+    force: bool = typer.Option(
+        False, "--force", help="accept a different config, or measurements that cannot be restored"
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
 ) -> None:
     """Continue an interrupted run from its last checkpoint, to the goal it was started
@@ -71,19 +75,26 @@ def _print_summary(s: dict, out: Path) -> None:
         return
     except (ImportError, KeyError, TypeError, ValueError):
         pass
-    typer.echo(f"granflow: {s.get('collisions', '?')} collisions, t = {s.get('time', '?')}; "
-               f"files in {out}/")
+    typer.echo(
+        f"granflow: {s.get('collisions', '?')} collisions, t = {s.get('time', '?')}; "
+        f"files in {out}/"
+    )
 
 
 # --------------------------------------------------------------------------- pictures
 @app.command()
 def snapshot(
     directory: Path = typer.Argument(..., help="run directory"),
-    color: str = typer.Option("speed", "--color", "-c",
-                              help="colour disks by: speed, spin, u, v, species"),
-    out: Path | None = typer.Option(None, "--out", "-o",
-                                    help="output path without suffix (default DIR/snapshot); "
-                                    "a .png/.svg/.pdf suffix writes only that format"),
+    color: str = typer.Option(
+        "speed", "--color", "-c", help="colour disks by: speed, spin, u, v, species"
+    ),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        "-o",
+        help="output path without suffix (default DIR/snapshot); "
+        "a .png/.svg/.pdf suffix writes only that format",
+    ),
     source: str = typer.Option("auto", help="auto, trajectory or checkpoint"),
     frame: int = typer.Option(-1, help="trajectory frame (negative: from the end)"),
     dpi: int = typer.Option(150, min=1, max=MAX_DPI, help="PNG resolution"),
@@ -104,10 +115,12 @@ def snapshot(
 @app.command()
 def movie(
     directory: Path = typer.Argument(..., help="run directory (with trajectory.gsd or .xyz)"),
-    out: Path | None = typer.Option(None, "--out", "-o",
-                                    help="movie file, .gif or .mp4 (default DIR/movie.gif)"),
-    color: str = typer.Option("speed", "--color", "-c",
-                              help="colour disks by: speed, spin, u, v, species"),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="movie file, .gif or .mp4 (default DIR/movie.gif)"
+    ),
+    color: str = typer.Option(
+        "speed", "--color", "-c", help="colour disks by: speed, spin, u, v, species"
+    ),
     fps: float = typer.Option(12.0, help="frames per second (> 0, at most 100)"),
     stride: int = typer.Option(1, min=1, help="use every n-th trajectory frame"),
     max_frames: int | None = typer.Option(None, min=1, help="at most this many frames"),
@@ -123,12 +136,16 @@ def movie(
     _existing_dir(directory)
     tp = trajectory_path(directory)
     if tp is None:
-        fail(f"{directory}: no {' or '.join(RD.TRAJECTORIES)} (run with "
-             "output.trajectory_interval set)", code=1)
+        fail(
+            f"{directory}: no {' or '.join(RD.TRAJECTORIES)} (run with "
+            "output.trajectory_interval set)",
+            code=1,
+        )
     target = out if out is not None else directory / RD.MOVIE
     try:
-        p = render_movie(tp, target, color_by=color, fps=fps, stride=stride,
-                         max_frames=max_frames, dpi=dpi)
+        p = render_movie(
+            tp, target, color_by=color, fps=fps, stride=stride, max_frames=max_frames, dpi=dpi
+        )
     except (SnapshotError, TrajectoryError) as err:
         fail(str(err), code=1)
     typer.echo(f"wrote {p}")
@@ -169,9 +186,21 @@ def run_info(directory: Path) -> dict[str, Any]:
         except (OSError, ValueError) as err:
             info["summary_error"] = str(err)
     if ck is not None:
-        info["checkpoint"] = {k: ck.get(k) for k in (
-            "time", "collisions", "target_collisions", "target_time", "complete",
-            "interrupted", "created", "wall_seconds", "n_particles", "format_version")}
+        info["checkpoint"] = {
+            k: ck.get(k)
+            for k in (
+                "time",
+                "collisions",
+                "target_collisions",
+                "target_time",
+                "complete",
+                "interrupted",
+                "created",
+                "wall_seconds",
+                "n_particles",
+                "format_version",
+            )
+        }
     if summary is not None:
         info["summary"] = summary
     rs = RD.run_state(d)
@@ -191,8 +220,9 @@ def run_info(directory: Path) -> dict[str, Any]:
             n = count_frames(tp)
             t = {"file": tp.name, "frames": n}
             if n:
-                first, last = read_frames(tp, [0, n - 1]) if n > 1 else (
-                    2 * list(read_frames(tp, [0])))
+                first, last = (
+                    read_frames(tp, [0, n - 1]) if n > 1 else (2 * list(read_frames(tp, [0])))
+                )
                 t["time"] = [first.time, last.time]
             info["trajectory"] = t
         except TrajectoryError as err:
@@ -222,11 +252,11 @@ def _progress(d: Path, cfg, ck, summary, complete: bool) -> dict[str, Any]:
     out: dict[str, Any] = {"collisions": src.get("collisions"), "time": src.get("time")}
     if _driven(d, cfg, ck, summary):
         # run.collisions is the averaging window's length: the phases say how far it got
-        out.update(target_collisions=None, target_time=None,
-                   fraction=1.0 if complete else None)
+        out.update(target_collisions=None, target_time=None, fraction=1.0 if complete else None)
         if complete:
-            out["phases"] = {k: summary.get(k) for k in ("transient_collisions",
-                                                         "averaging_collisions")}
+            out["phases"] = {
+                k: summary.get(k) for k in ("transient_collisions", "averaging_collisions")
+            }
         elif ck is not None:
             out.update(_checkpoint_phase(d, ck))
         return out
@@ -235,8 +265,7 @@ def _progress(d: Path, cfg, ck, summary, complete: bool) -> dict[str, Any]:
         fr.append(src.get("collisions", 0) / tc)
     if src and tt:
         fr.append(src.get("time", 0.0) / tt)
-    out.update(target_collisions=tc, target_time=tt,
-               fraction=min(1.0, max(fr)) if fr else None)
+    out.update(target_collisions=tc, target_time=tt, fraction=min(1.0, max(fr)) if fr else None)
     return out
 
 
@@ -253,37 +282,50 @@ def _checkpoint_phase(d: Path, ck: dict[str, Any]) -> dict[str, Any]:
     from ..measure.standard import phase_progress
 
     plan = {k[5:]: v for k, v in m.items() if k.startswith("plan_")}
-    return phase_progress(str(m["phase"]), plan, int(ck.get("collisions", 0)),
-                          float(ck.get("time", 0.0)))
+    return phase_progress(
+        str(m["phase"]), plan, int(ck.get("collisions", 0)), float(ck.get("time", 0.0))
+    )
 
 
 def _status(d: Path, rs: dict[str, Any], ck, summary, cfg, complete: bool) -> str:
     state = rs.get("state", "")
     resumable = ck is not None and not ck.get("complete")
-    go_on = (f"; continue with `granflow resume {d}`" if resumable else
-             f"; no checkpoint to resume from: start again with `granflow run "
-             f"{d}/{RD.CONFIG} --out {d} --overwrite`")
+    go_on = (
+        f"; continue with `granflow resume {d}`"
+        if resumable
+        else f"; no checkpoint to resume from: start again with `granflow run "
+        f"{d}/{RD.CONFIG} --out {d} --overwrite`"
+    )
     if state == "complete" or (complete and state in ("", "killed")):
         return "complete"
     if state == "running":
-        return (f"running ({rs.get('command', 'run')}, pid {rs.get('pid')} on "
-                f"{rs.get('host')}, since {rs.get('started')})")
+        return (
+            f"running ({rs.get('command', 'run')}, pid {rs.get('pid')} on "
+            f"{rs.get('host')}, since {rs.get('started')})"
+        )
     if state == "killed":
-        return (f"killed or crashed while running: status.json says running (pid "
-                f"{rs.get('pid')} on {rs.get('host')}, last update {rs.get('updated')}), "
-                "but no process holds the run's lock" + go_on)
+        return (
+            f"killed or crashed while running: status.json says running (pid "
+            f"{rs.get('pid')} on {rs.get('host')}, last update {rs.get('updated')}), "
+            "but no process holds the run's lock" + go_on
+        )
     if state == "interrupted":
         sig = rs.get("signal") or (ck or {}).get("interrupted") or "interrupted"
         return f"interrupted ({sig}, {rs.get('updated')})" + go_on
     if state == "failed":
-        return (f"failed ({rs.get('updated')}): {str(rs.get('error', '?')).rstrip('.')}; "
-                f"see {d / RD.ERROR}")
+        return (
+            f"failed ({rs.get('updated')}): {str(rs.get('error', '?')).rstrip('.')}; "
+            f"see {d / RD.ERROR}"
+        )
     # no status.json (a run of an older granflow): from the files
     if ck is not None and ck.get("interrupted"):
         return f"interrupted ({ck['interrupted']}); continue with granflow resume"
     if ck is not None:
-        return ("stopped or still running (last checkpoint " + str(ck.get("created"))
-                + "); continue with granflow resume")
+        return (
+            "stopped or still running (last checkpoint "
+            + str(ck.get("created"))
+            + "); continue with granflow resume"
+        )
     return "not started (no checkpoint or summary)" if cfg else "not a run"
 
 
@@ -293,29 +335,41 @@ def _case(cfg: dict[str, Any]) -> dict[str, Any]:
     c = cfg.get("collisions", {})
     w = cfg.get("walls", {}).get("bottom", {})
     rows, cols = ini.get("rows", 10), ini.get("columns", 4)
-    return {"kind": s.get("kind", "chute"), "angle": s.get("angle"), "length": s.get("length"),
-            "height": s.get("height"), "shear_rate": s.get("shear_rate"),
-            "rows": rows, "columns": cols, "n_particles": rows * cols,
-            "restitution": c.get("restitution"), "wall_restitution": w.get("restitution"),
-            "wall_closure": w.get("closure"), "seed": cfg.get("seed")}
+    return {
+        "kind": s.get("kind", "chute"),
+        "angle": s.get("angle"),
+        "length": s.get("length"),
+        "height": s.get("height"),
+        "shear_rate": s.get("shear_rate"),
+        "rows": rows,
+        "columns": cols,
+        "n_particles": rows * cols,
+        "restitution": c.get("restitution"),
+        "wall_restitution": w.get("restitution"),
+        "wall_closure": w.get("closure"),
+        "seed": cfg.get("seed"),
+    }
 
 
 def _format_info(info: dict[str, Any]) -> str:
     lines = [f"run         {info['directory']}"]
     c = info.get("case")
     if c:
-        geo = {"chute": f"chute at {c['angle']} deg, L = {c['length']} R",
-               "couette": f"Couette cell, L = {c['length']} R, gap {c['height']} R",
-               "shear": f"Lees-Edwards shear, rate {c['shear_rate']}",
-               "box": "periodic box"}.get(c["kind"], c["kind"])
-        lines.append(f"case        {geo}; {c['rows']} x {c['columns']} = {c['n_particles']} "
-                     f"disks; eps_p {c['restitution']}, eps_w {c['wall_restitution']} "
-                     f"(wall closure {c['wall_closure']}); seed {c['seed']}")
+        geo = {
+            "chute": f"chute at {c['angle']} deg, L = {c['length']} R",
+            "couette": f"Couette cell, L = {c['length']} R, gap {c['height']} R",
+            "shear": f"Lees-Edwards shear, rate {c['shear_rate']}",
+            "box": "periodic box",
+        }.get(c["kind"], c["kind"])
+        lines.append(
+            f"case        {geo}; {c['rows']} x {c['columns']} = {c['n_particles']} "
+            f"disks; eps_p {c['restitution']}, eps_w {c['wall_restitution']} "
+            f"(wall closure {c['wall_closure']}); seed {c['seed']}"
+        )
     lines.append(f"status      {info['status']}")
     rs = info.get("run_status", {})
     p = info.get("progress", {})
-    if rs.get("state") != "complete" and rs.get("progress") and \
-            rs["progress"] != p.get("detail"):
+    if rs.get("state") != "complete" and rs.get("progress") and rs["progress"] != p.get("detail"):
         lines.append(f"phase       {rs['progress']} (as of {rs.get('updated')})")
     if p.get("collisions") is not None:
         goal = []
@@ -325,30 +379,36 @@ def _format_info(info: dict[str, Any]) -> str:
             goal.append(f"t = {p['target_time']:g}")
         frac = f" ({100 * p['fraction']:.1f}%)" if p.get("fraction") is not None else ""
         where = "at the last checkpoint: " if p.get("detail") else ""
-        lines.append(f"progress    {where}{p['collisions']:,d} collisions, t = "
-                     f"{p['time']:.4g} sqrt(R/g){frac}" +
-                     (f" of {' / '.join(goal)}" if goal else ""))
+        lines.append(
+            f"progress    {where}{p['collisions']:,d} collisions, t = "
+            f"{p['time']:.4g} sqrt(R/g){frac}" + (f" of {' / '.join(goal)}" if goal else "")
+        )
         if p.get("detail"):
             lines.append(f"phase       {p['detail']} (at the last checkpoint)")
         ph = p.get("phases") or {}
         if ph.get("transient_collisions") is not None:
-            lines.append(f"phases      transient {RD.count_text(ph['transient_collisions'])}"
-                         f" collisions, averaging {ph.get('averaging_collisions') or 0:,d}")
+            lines.append(
+                f"phases      transient {RD.count_text(ph['transient_collisions'])}"
+                f" collisions, averaging {ph.get('averaging_collisions') or 0:,d}"
+            )
         elif ph.get("averaging_collisions") is not None:
             lines.append(f"phases      averaging {ph['averaging_collisions']:,d} collisions")
     ck = info.get("checkpoint")
     if ck:
-        lines.append(f"checkpoint  {CHECKPOINT_NAME}, written {ck['created']}, "
-                     f"wall {ck['wall_seconds']:.1f} s")
+        lines.append(
+            f"checkpoint  {CHECKPOINT_NAME}, written {ck['created']}, "
+            f"wall {ck['wall_seconds']:.1f} s"
+        )
     if "steady_state" in info:
         lines.append(f"steady      {info['steady_state']}")
         note = info.get("steady_state_note")
         if note:
-            lines.extend(textwrap.wrap(note, 88, initial_indent=" " * 12,
-                                       subsequent_indent=" " * 12))
+            lines.extend(
+                textwrap.wrap(note, 88, initial_indent=" " * 12, subsequent_indent=" " * 12)
+            )
     t = info.get("trajectory")
     if t:
-        span = (f", t = {t['time'][0]:.4g} .. {t['time'][1]:.4g}" if "time" in t else "")
+        span = f", t = {t['time'][0]:.4g} .. {t['time'][1]:.4g}" if "time" in t else ""
         lines.append(f"trajectory  {t['file']}, {t['frames']} frames{span}")
     for k in ("config_error", "checkpoint_error", "summary_error", "trajectory_error"):
         if k in info:

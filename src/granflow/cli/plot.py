@@ -14,8 +14,9 @@ from .common import MAX_DPI, fail
 @app.command()
 def plot(
     directory: Path = typer.Argument(..., help="run directory holding profiles.nc"),
-    out: Path | None = typer.Option(None, "--out", "-o", help="where to write the figures "
-                                    "(default: the run directory)"),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="where to write the figures (default: the run directory)"
+    ),
     formats: str = typer.Option("png,svg", "--format", help="comma-separated: png, svg, pdf"),
     dpi: int = typer.Option(130, min=1, max=MAX_DPI, help="resolution of raster formats"),
 ) -> None:

@@ -16,14 +16,24 @@ from .common import fail
 @app.command()
 def reproduce(
     paper: str = typer.Argument(..., help="the paper: campbell1985"),
-    out: Path = typer.Option(Path("reproduce-campbell1985"), "--out", "-o",
-                             help="output directory (runs, figures, report.md, report.html)"),
-    quick: bool = typer.Option(False, "--quick", help="fewer collisions and seeds, same code "
-                               "path (under a minute); the numbers are not converged"),
-    jobs: int | None = typer.Option(None, "--jobs", "-j", help="worker processes (default: "
-                                    "the number of cores)"),
-    scale: float | None = typer.Option(None, "--scale", hidden=True,
-                                       help="fraction of the full run's collisions"),
+    out: Path = typer.Option(
+        Path("reproduce-campbell1985"),
+        "--out",
+        "-o",
+        help="output directory (runs, figures, report.md, report.html)",
+    ),
+    quick: bool = typer.Option(
+        False,
+        "--quick",
+        help="fewer collisions and seeds, same code "
+        "path (under a minute); the numbers are not converged",
+    ),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", help="worker processes (default: the number of cores)"
+    ),
+    scale: float | None = typer.Option(
+        None, "--scale", hidden=True, help="fraction of the full run's collisions"
+    ),
     seeds: int | None = typer.Option(None, "--seeds", hidden=True, help="seeds per case"),
 ) -> None:
     """Reproduce a paper: every case of its figures (in parallel), the figures as PNG and SVG,
@@ -44,8 +54,15 @@ def reproduce(
     if scale is not None and not 0 < scale <= 1:
         fail(f"--scale {scale}: must be in (0, 1]")
     try:
-        run(paper, out, quick=quick, jobs=jobs, scale=scale, seeds=seeds,
+        run(
+            paper,
+            out,
+            quick=quick,
+            jobs=jobs,
+            scale=scale,
+            seeds=seeds,
             echo=lambda s: typer.echo(s, err=False),
-            command="granflow " + " ".join(sys.argv[1:]))
+            command="granflow " + " ".join(sys.argv[1:]),
+        )
     except OSError as err:
         fail(str(err), code=1)

@@ -24,8 +24,11 @@ def run(
     time: float | None = typer.Option(None, help="override run.time (sqrt(R/g))"),
     seed: int | None = typer.Option(None, help="override seed"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
-    overwrite: bool = typer.Option(False, "--overwrite", help="if --out holds a run, delete "
-                                   "granflow's run files there first (no other file)"),
+    overwrite: bool = typer.Option(
+        False,
+        "--overwrite",
+        help="if --out holds a run, delete granflow's run files there first (no other file)",
+    ),
 ) -> None:
     """Simulate a case (default: Fig. 3's 10x4 chute at 30 deg) and write config.toml,
     summary.json and the measured profiles to --out. A directory that already holds a run
@@ -62,21 +65,34 @@ def _print_summary(s: dict, out: Path) -> None:
         f"wall {s['wall_collisions']:,d})",
         f"  events       {s['events']:>12,d}",
         f"  sim. time    {s['time']:>12.3f}  sqrt(R/g)",
-        f"  wall time    {s['wall_seconds']:>12.2f}  s   " + (
+        f"  wall time    {s['wall_seconds']:>12.2f}  s   "
+        + (
             f"(event loop {s['loop_seconds']:.2f} s: {rate:,.0f} collisions/s)"
-            if s.get("loop_seconds") is not None else f"({rate:,.0f} collisions/s)"),
+            if s.get("loop_seconds") is not None
+            else f"({rate:,.0f} collisions/s)"
+        ),
     ]
     if s.get("compile_seconds") is not None:
-        lines.append(f"  compiling    {s['compile_seconds']:>12.2f}  s   (numba kernels, compiled "
-                     "or loaded from the cache; not in the rate)")
-    for key, label in (("slip_ratio", "slip / max velocity"), ("max_solid_fraction",
-                       "max solid fraction"), ("steady_state", "steady state")):
+        lines.append(
+            f"  compiling    {s['compile_seconds']:>12.2f}  s   (numba kernels, compiled "
+            "or loaded from the cache; not in the rate)"
+        )
+    for key, label in (
+        ("slip_ratio", "slip / max velocity"),
+        ("max_solid_fraction", "max solid fraction"),
+        ("steady_state", "steady state"),
+    ):
         if key in s:
             v = s[key]
-            lines.append(f"  {label:<20} {v:.3f}" if isinstance(v, float) else
-                         f"  {label:<20} {v}")
+            lines.append(f"  {label:<20} {v:.3f}" if isinstance(v, float) else f"  {label:<20} {v}")
             if key == "steady_state" and verdict_note(str(v)):
-                lines.extend(textwrap.wrap(verdict_note(str(v)), 88,
-                                           initial_indent=" " * 23, subsequent_indent=" " * 23))
+                lines.extend(
+                    textwrap.wrap(
+                        verdict_note(str(v)),
+                        88,
+                        initial_indent=" " * 23,
+                        subsequent_indent=" " * 23,
+                    )
+                )
     lines.append(f"  files in {out}/")
     typer.echo("\n".join(lines))

@@ -14,14 +14,19 @@ from .common import fail
 
 @app.command()
 def sweep(
-    spec: Path = typer.Argument(..., help="sweep file: \\[base] config (or base = "
-                                          "'file.toml') and \\[axes]"),
+    spec: Path = typer.Argument(
+        ..., help="sweep file: \\[base] config (or base = 'file.toml') and \\[axes]"
+    ),
     out: Path = typer.Option(Path("granflow-sweep"), "--out", "-o", help="output directory"),
     dask: str | None = typer.Option(
-        None, "--dask", help="run on Dask: 'local' (a LocalCluster of processes), "
-                             "tcp://HOST:PORT (an existing scheduler) or a scheduler file"),
-    workers: int | None = typer.Option(None, "--workers", "-j", min=1,
-                                       help="worker processes (default: every core)"),
+        None,
+        "--dask",
+        help="run on Dask: 'local' (a LocalCluster of processes), "
+        "tcp://HOST:PORT (an existing scheduler) or a scheduler file",
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", "-j", min=1, help="worker processes (default: every core)"
+    ),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="rerun failed runs too"),
     dry_run: bool = typer.Option(False, "--dry-run", help="list the runs and their status"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
@@ -46,12 +51,14 @@ def sweep(
             except ConfigError as err:
                 fail(f"{spec}: run {p.label}: {err}")
     status = {p.key: run_status(out / p.key) for p in points}
-    counts = {s: sum(1 for v in status.values() if v == s) for s in ("done", "failed",
-                                                                     "pending")}
+    counts = {s: sum(1 for v in status.values() if v == s) for s in ("done", "failed", "pending")}
     axes = " x ".join(f"{a.name}[{len(a)}]" for a in sw.axes)
     todo = counts["pending"] + (counts["failed"] if retry_failed else 0)
-    typer.echo(f"sweep {sw.name}: {len(points)} runs ({axes}) in {out}/: {counts['done']} "
-               f"done, {counts['failed']} failed, {todo} to run", err=True)
+    typer.echo(
+        f"sweep {sw.name}: {len(points)} runs ({axes}) in {out}/: {counts['done']} "
+        f"done, {counts['failed']} failed, {todo} to run",
+        err=True,
+    )
     if dry_run:
         for p in points:
             typer.echo(f"{status[p.key]:<8} {p.key}  {p.label}")
@@ -64,21 +71,27 @@ def sweep(
             fail("--dask needs dask[distributed]: pip install 'granflow[dask]'")
     try:
         with _sweep_progress(quiet) as cb:
-            res = sw.run(out, executor=executor, workers=workers, retry_failed=retry_failed,
-                         progress=cb)
+            res = sw.run(
+                out, executor=executor, workers=workers, retry_failed=retry_failed, progress=cb
+            )
     except KeyboardInterrupt as err:
         from ..sweep.execute import SweepTerminated
 
         term = isinstance(err, SweepTerminated)
-        typer.echo(f"\n{'terminated' if term else 'interrupted'}: the runs done are kept; "
-                   "run the same command to resume", err=True)
+        typer.echo(
+            f"\n{'terminated' if term else 'interrupted'}: the runs done are kept; "
+            "run the same command to resume",
+            err=True,
+        )
         raise typer.Exit(143 if term else 130) from None
     except (RuntimeError, OSError, ValueError) as err:
         fail(str(err), code=1)
         raise  # unreachable
-    typer.echo(f"sweep {sw.name}: {res.done}/{res.total} done ({res.ran} run now, "
-               f"{res.skipped} done before), {res.failed} failed, {res.pending} pending; "
-               f"{res.wall_seconds:.1f} s on {res.executor}")
+    typer.echo(
+        f"sweep {sw.name}: {res.done}/{res.total} done ({res.ran} run now, "
+        f"{res.skipped} done before), {res.failed} failed, {res.pending} pending; "
+        f"{res.wall_seconds:.1f} s on {res.executor}"
+    )
     if res.dataset_path is not None:
         typer.echo(f"  results: {res.dataset_path}")
     else:
@@ -115,12 +128,17 @@ class _sweep_progress:
                 TimeRemainingColumn,
             )
 
-            self.bar = Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("[green]done {task.fields[done]}"),
-                                TextColumn("[yellow]running {task.fields[running]}"),
-                                TextColumn("[red]failed {task.fields[failed]}"),
-                                TimeElapsedColumn(), TimeRemainingColumn(),
-                                console=Console(stderr=True))
+            self.bar = Progress(
+                TextColumn("[bold]sweep"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("[green]done {task.fields[done]}"),
+                TextColumn("[yellow]running {task.fields[running]}"),
+                TextColumn("[red]failed {task.fields[failed]}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+            )
             self.bar.__enter__()
             self.task = self.bar.add_task("sweep", total=None, done=0, running=0, failed=0)
             return self._rich
@@ -133,13 +151,18 @@ class _sweep_progress:
 
     def _rich(self, p) -> None:
         assert self.bar is not None
-        self.bar.update(self.task, total=p.total, completed=p.done + p.failed, done=p.done,
-                        running=p.running, failed=p.failed)
+        self.bar.update(
+            self.task,
+            total=p.total,
+            completed=p.done + p.failed,
+            done=p.done,
+            running=p.running,
+            failed=p.failed,
+        )
         if p.event == "start":
             self.bar.console.print(f"executor: {p.message}")
         elif p.event == "failed" and p.point is not None:
-            self.bar.console.print(f"[red]failed[/red] {p.point.key} {p.point.label}: "
-                                   f"{p.message}")
+            self.bar.console.print(f"[red]failed[/red] {p.point.key} {p.point.label}: {p.message}")
 
     def _plain(self, p) -> None:
         now = time.monotonic()
@@ -149,8 +172,9 @@ class _sweep_progress:
         if p.event == "start":
             typer.echo(f"executor: {p.message}", err=True)
         elif p.event in ("done", "failed") and p.point is not None:
-            typer.echo(f"{head} {p.event:<6} {p.point.key} {p.point.label} ({p.message}); "
-                       f"{tail}", err=True)
+            typer.echo(
+                f"{head} {p.event:<6} {p.point.key} {p.point.label} ({p.message}); {tail}", err=True
+            )
             self.last_line = now
         elif p.event == "tick" and now - self.last_line >= 30.0:
             typer.echo(f"{head} {tail}", err=True)
@@ -163,12 +187,14 @@ def flowmap(
     x: str | None = typer.Option(None, "--x", help="axis along x (default: the first)"),
     y: str | None = typer.Option(None, "--y", help="axis along y (default: the second)"),
     at: list[str] = typer.Option([], "--at", help="fix another axis: NAME=VALUE (repeat)"),
-    out: Path | None = typer.Option(None, "--out", "-o",
-                                    help="figure path without suffix (default DIR/flowmap)"),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="figure path without suffix (default DIR/flowmap)"
+    ),
     velocity: str | None = typer.Option(None, help="summary key of the mean velocity"),
     holdup: str | None = typer.Option(None, help="summary key of the holdup"),
-    arrested_below: float = typer.Option(0.01, help="|mean velocity| below this (sqrt(gR)) "
-                                                    "is 'arrested'"),
+    arrested_below: float = typer.Option(
+        0.01, help="|mean velocity| below this (sqrt(gR)) is 'arrested'"
+    ),
 ) -> None:
     """Map a sweep over two axes (e.g. angle x eps_p): the steady-state verdict (steady /
     accelerating / decelerating / arrested), the mean velocity and the holdup; writes
@@ -181,18 +207,30 @@ def flowmap(
             fail(f"--at {item!r}: use NAME=VALUE")
         k, v = item.split("=", 1)
         sel[k.strip()] = v.strip()
-    target = out if out is not None else (
-        (directory if directory.is_dir() else directory.parent) / "flowmap")
+    target = (
+        out
+        if out is not None
+        else ((directory if directory.is_dir() else directory.parent) / "flowmap")
+    )
     try:
-        _, data = plot_flowmap(directory, x=x, y=y, at=sel, out=target, velocity=velocity,
-                               holdup_key=holdup, arrested_below=arrested_below)
+        _, data = plot_flowmap(
+            directory,
+            x=x,
+            y=y,
+            at=sel,
+            out=target,
+            velocity=velocity,
+            holdup_key=holdup,
+            arrested_below=arrested_below,
+        )
     except (FlowmapError, FileNotFoundError) as err:
         fail(str(err))
         raise  # unreachable
     xn, yn = data.attrs["x"], data.attrs["y"] or None
     typer.echo(_table(data, xn, yn))
-    typer.echo(f"mean velocity: {data.attrs['velocity_source']}; holdup: "
-               f"{data.attrs['holdup_source']}")
+    typer.echo(
+        f"mean velocity: {data.attrs['velocity_source']}; holdup: {data.attrs['holdup_source']}"
+    )
     typer.echo(f"figure: {target.with_suffix('.png')}, {target.with_suffix('.svg')}")
 
 

@@ -26,10 +26,14 @@ def _fmt(x: float, digits: int = 5) -> str:
 
 def _digits(r) -> int:
     """Enough significant digits to resolve the error bar or the tolerance."""
-    scale = max([s for s in (r.stderr, r.allowance) if s is not None and math.isfinite(s)
-                 and s > 0] or [0.0])
-    mag = max(abs(r.reference) if math.isfinite(r.reference) else 0.0,
-              abs(r.value) if math.isfinite(r.value) else 0.0)
+    scale = max(
+        [s for s in (r.stderr, r.allowance) if s is not None and math.isfinite(s) and s > 0]
+        or [0.0]
+    )
+    mag = max(
+        abs(r.reference) if math.isfinite(r.reference) else 0.0,
+        abs(r.value) if math.isfinite(r.value) else 0.0,
+    )
     if scale <= 0 or mag <= 0:
         return 5
     return int(min(12, max(4, math.ceil(math.log10(mag / scale)) + 2)))
@@ -48,9 +52,12 @@ _STYLE = {"pass": "green", "fail": "bold red", "skip": "yellow"}
 @app.command()
 def validate(
     quick: bool = typer.Option(False, "--quick", help="the bounded suite CI runs (< ~2 min)"),
-    only: list[str] = typer.Option([], "--only", "-k",
-                                   help="run only checks whose key or group contains this "
-                                   "(repeatable), e.g. -k Z -k wall"),
+    only: list[str] = typer.Option(
+        [],
+        "--only",
+        "-k",
+        help="run only checks whose key or group contains this (repeatable), e.g. -k Z -k wall",
+    ),
     list_checks: bool = typer.Option(False, "--list", help="list the checks and exit"),
     json_out: Path | None = typer.Option(None, "--json", help="also write the results here"),
     notes: bool = typer.Option(True, "--notes/--no-notes", help="print each check's note"),
@@ -79,27 +86,40 @@ def validate(
     t0 = time.perf_counter()
 
     def progress(r) -> None:
-        console.print(f"  [{_STYLE[r.status]}]{r.status:4s}[/] {r.name}  ({r.seconds:.1f} s)",
-                      highlight=False)
+        console.print(
+            f"  [{_STYLE[r.status]}]{r.status:4s}[/] {r.name}  ({r.seconds:.1f} s)", highlight=False
+        )
 
     results = run_checks(quick=quick, only=only, on_result=progress)
     elapsed = time.perf_counter() - t0
 
-    table = Table(title=f"granflow validate: {mode} suite", show_lines=False,
-                  header_style="bold")
-    for col, kw in (("check", {}), ("reference", {"justify": "right"}), ("source", {}),
-                    ("granflow ± s.e.", {"justify": "right"}), ("tolerance", {}),
-                    ("result", {"justify": "center"}), ("N", {"justify": "right"}),
-                    ("size-sens.", {"justify": "center"})):
+    table = Table(title=f"granflow validate: {mode} suite", show_lines=False, header_style="bold")
+    for col, kw in (
+        ("check", {}),
+        ("reference", {"justify": "right"}),
+        ("source", {}),
+        ("granflow ± s.e.", {"justify": "right"}),
+        ("tolerance", {}),
+        ("result", {"justify": "center"}),
+        ("N", {"justify": "right"}),
+        ("size-sens.", {"justify": "center"}),
+    ):
         table.add_column(col, **kw)
     group = None
     for r in results:
         if r.group != group:
             group = r.group
             table.add_section()
-        table.add_row(r.name, _fmt(r.reference, _digits(r)), r.source, _value(r), r.tolerance,
-                      f"[{_STYLE[r.status]}]{r.status.upper()}[/]", str(r.n_particles),
-                      "yes" if r.size_sensitive else "")
+        table.add_row(
+            r.name,
+            _fmt(r.reference, _digits(r)),
+            r.source,
+            _value(r),
+            r.tolerance,
+            f"[{_STYLE[r.status]}]{r.status.upper()}[/]",
+            str(r.n_particles),
+            "yes" if r.size_sensitive else "",
+        )
     console.print(table)
     if notes:
         console.print("[bold]notes[/bold]")
@@ -113,8 +133,9 @@ def validate(
     n_fail = sum(r.status == "fail" for r in results)
     n_skip = sum(r.status == "skip" for r in results)
     n_pass = sum(r.status == "pass" for r in results)
-    console.print(f"[bold]{n_pass} passed, {n_fail} failed, {n_skip} skipped[/bold] in "
-                  f"{elapsed:.1f} s")
+    console.print(
+        f"[bold]{n_pass} passed, {n_fail} failed, {n_skip} skipped[/bold] in {elapsed:.1f} s"
+    )
     if json_out is not None:
         json_out.write_text(json.dumps([r.to_dict() for r in results], indent=1, default=str))
     if n_fail:

@@ -56,16 +56,27 @@ class EngineArrays:
         i64 = np.int64
         i32 = np.int32
         return cls(
-            geom_f=geom_f, geom_i=geom_i, walls=walls, pair_params=pair_params,
-            last_coll=np.full(n, -np.inf), cell=np.zeros(n, i32), head=np.full(ncell, -1, i32),
-            nxt=np.full(n, -1, i32), prv=np.full(n, -1, i32), count=np.zeros(n, i32),
-            ev_time=np.full(n + 1, np.inf), ev_kind=np.zeros(n, i32),
+            geom_f=geom_f,
+            geom_i=geom_i,
+            walls=walls,
+            pair_params=pair_params,
+            last_coll=np.full(n, -np.inf),
+            cell=np.zeros(n, i32),
+            head=np.full(ncell, -1, i32),
+            nxt=np.full(n, -1, i32),
+            prv=np.full(n, -1, i32),
+            count=np.zeros(n, i32),
+            ev_time=np.full(n + 1, np.inf),
+            ev_kind=np.zeros(n, i32),
             ev_partner=np.full(n, -1, i32),
-            pr_time=np.full(n, np.inf), pr_partner=np.full(n, -1, i32),
-            pr_pcount=np.zeros(n, i32), pr_img=np.zeros((n, 2), i32),
+            pr_time=np.full(n, np.inf),
+            pr_partner=np.full(n, -1, i32),
+            pr_pcount=np.zeros(n, i32),
+            pr_img=np.zeros((n, 2), i32),
             queue_t=np.full(queue_size(n + 1), np.inf),
             queue_i=np.zeros(queue_size(n + 1), i32),
-            counters=np.zeros(L.N_COUNTERS, i64), diag=np.full(L.N_DIAG, -np.inf),
+            counters=np.zeros(L.N_COUNTERS, i64),
+            diag=np.full(L.N_DIAG, -np.inf),
         )
 
     def as_dict(self) -> dict[str, np.ndarray]:
@@ -73,8 +84,7 @@ class EngineArrays:
 
 
 #: The state's per-particle arrays (pooled with the engine's, re-ordered together).
-STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
-                "tag")
+STATE_ARRAYS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap", "tag")
 
 
 def place(state, eng: EngineArrays) -> None:
@@ -90,29 +100,89 @@ def place(state, eng: EngineArrays) -> None:
 
 def initialize(state, eng: EngineArrays) -> None:
     """(Re)build the cells and predict every event from the state as it is."""
-    L.initialize(state.time, state.pos, state.vel, state.radius, state.tref, eng.cell,
-                 eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time, eng.ev_kind,
-                 eng.ev_partner, eng.pr_time, eng.pr_partner,
-                 eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i, eng.geom_f, eng.geom_i,
-                 eng.walls)
+    L.initialize(
+        state.time,
+        state.pos,
+        state.vel,
+        state.radius,
+        state.tref,
+        eng.cell,
+        eng.head,
+        eng.nxt,
+        eng.prv,
+        state.wrap,
+        eng.count,
+        eng.ev_time,
+        eng.ev_kind,
+        eng.ev_partner,
+        eng.pr_time,
+        eng.pr_partner,
+        eng.pr_pcount,
+        eng.pr_img,
+        eng.queue_t,
+        eng.queue_i,
+        eng.geom_f,
+        eng.geom_i,
+        eng.walls,
+    )
 
 
-def advance(state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collisions: int,
-            max_events: int) -> int:
+def advance(
+    state, eng: EngineArrays, log: np.ndarray, t_stop: float, max_collisions: int, max_events: int
+) -> int:
     """Run the compiled loop; returns its stop code (see :func:`loop.advance`)."""
-    return L.advance(state.clock, state.pos, state.vel, state.spin, state.radius, state.mass,
-                     state.inertia, state.species, state.tref, eng.last_coll, eng.cell,
-                     eng.head, eng.nxt, eng.prv, state.wrap, eng.count, eng.ev_time,
-                     eng.ev_kind, eng.ev_partner, eng.pr_time,
-                     eng.pr_partner, eng.pr_pcount, eng.pr_img, eng.queue_t, eng.queue_i,
-                     eng.geom_f, eng.geom_i, eng.walls, eng.pair_params, eng.counters, log,
-                     eng.diag, float(t_stop), int(max_collisions), int(max_events),
-                     state.n >= L.PREFETCH_MIN)
+    return L.advance(
+        state.clock,
+        state.pos,
+        state.vel,
+        state.spin,
+        state.radius,
+        state.mass,
+        state.inertia,
+        state.species,
+        state.tref,
+        eng.last_coll,
+        eng.cell,
+        eng.head,
+        eng.nxt,
+        eng.prv,
+        state.wrap,
+        eng.count,
+        eng.ev_time,
+        eng.ev_kind,
+        eng.ev_partner,
+        eng.pr_time,
+        eng.pr_partner,
+        eng.pr_pcount,
+        eng.pr_img,
+        eng.queue_t,
+        eng.queue_i,
+        eng.geom_f,
+        eng.geom_i,
+        eng.walls,
+        eng.pair_params,
+        eng.counters,
+        log,
+        eng.diag,
+        float(t_stop),
+        int(max_collisions),
+        int(max_events),
+        state.n >= L.PREFETCH_MIN,
+    )
 
 
 #: The engine's per-particle arrays (one row per particle), re-ordered with the state's.
-_ENGINE_ROWS = ("last_coll", "cell", "count", "ev_kind", "ev_partner", "pr_time", "pr_partner",
-                "pr_pcount", "pr_img")
+_ENGINE_ROWS = (
+    "last_coll",
+    "cell",
+    "count",
+    "ev_kind",
+    "ev_partner",
+    "pr_time",
+    "pr_partner",
+    "pr_pcount",
+    "pr_img",
+)
 
 
 def z_order(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
@@ -129,9 +199,13 @@ def z_order(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
 def _spread_bits(v: np.ndarray) -> np.ndarray:
     """``v``'s bits moved to the even bit positions (bit k to bit 2k), as uint64."""
     x = np.asarray(v).astype(np.uint64)
-    for shift, mask in ((16, 0x0000FFFF0000FFFF), (8, 0x00FF00FF00FF00FF),
-                        (4, 0x0F0F0F0F0F0F0F0F), (2, 0x3333333333333333),
-                        (1, 0x5555555555555555)):
+    for shift, mask in (
+        (16, 0x0000FFFF0000FFFF),
+        (8, 0x00FF00FF00FF00FF),
+        (4, 0x0F0F0F0F0F0F0F0F),
+        (2, 0x3333333333333333),
+        (1, 0x5555555555555555),
+    ):
         x = (x | (x << np.uint64(shift))) & np.uint64(mask)
     return x
 
@@ -178,8 +252,21 @@ def rebuild_queue(eng: EngineArrays) -> None:
 
 def max_overlap(state, eng: EngineArrays) -> float:
     """Largest pair overlap or wall penetration now (R); negative if nothing touches."""
-    return float(L.max_overlap(state.time, state.pos, state.vel, state.radius, state.tref,
-                               eng.cell, eng.head, eng.nxt, eng.geom_f, eng.geom_i, eng.walls))
+    return float(
+        L.max_overlap(
+            state.time,
+            state.pos,
+            state.vel,
+            state.radius,
+            state.tref,
+            eng.cell,
+            eng.head,
+            eng.nxt,
+            eng.geom_f,
+            eng.geom_i,
+            eng.walls,
+        )
+    )
 
 
 def roundoff_allowance(state, eng: EngineArrays) -> float:

@@ -53,7 +53,7 @@ from .memory import prefetch
 from .prediction import exit_lower, exit_upper, pair_time
 from .queue import KERNEL, queue_build, queue_update
 
-_COMPILED_DEPS = "bf7fb8297cfb13f5"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "394b3c739e96c82c"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
 
@@ -240,8 +240,31 @@ def _image_row(iy, sc, dx0, dx1):
 
 
 @njit(cache=True, inline="always")
-def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radius, tref,
-          head, nxt, wrap, geom_f, geom_i, sigma_uni):
+def _scan(
+    i,
+    t,
+    xi,
+    yi,
+    vxi,
+    vyi,
+    ri,
+    cx,
+    cy,
+    dx0,
+    dx1,
+    dy0,
+    dy1,
+    pos,
+    vel,
+    radius,
+    tref,
+    head,
+    nxt,
+    wrap,
+    geom_f,
+    geom_i,
+    sigma_uni,
+):
     """Earliest pair contact of ``i`` with the particles in cells ``cx+dx0..cx+dx1`` x
     ``cy+dy0..cy+dy1`` (periodic images included). Returns (dt, j, Kx, Ky).
     ``sigma_uni > 0``: every disk has this contact distance (equal radii), so the
@@ -282,8 +305,9 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
                 if j != i:
                     xj, yj, vxj, vyj = _state_at(j, t, pos, vel, tref, gx, gy)
                     sig = sigma_uni if sigma_uni > 0.0 else ri + radius[j]
-                    tt = pair_time(xj + shx - xi, yj + iy * ly - yi, vxj + shv - vxi,
-                                   vyj - vyi, sig)
+                    tt = pair_time(
+                        xj + shx - xi, yj + iy * ly - yi, vxj + shv - vxi, vyj - vyi, sig
+                    )
                     if tt < best:
                         best = tt
                         bj = j
@@ -294,10 +318,31 @@ def _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1, pos, vel, radi
 
 
 @njit(cache=True, inline="always")
-def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-             ev_time, ev_kind, ev_partner,
-             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
-             crossed, sigma_uni):
+def _predict(
+    i,
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    cell,
+    head,
+    nxt,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    geom_f,
+    geom_i,
+    walls,
+    crossed,
+    sigma_uni,
+):
     """Predict particle ``i``'s next event at time ``t`` and store it (not in the queue).
 
     ``crossed = -1``: scan the whole 3x3 neighbourhood. ``crossed = d`` (0: -x, 1: +x,
@@ -332,9 +377,31 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
             dy1 = -1
         else:
             dy0 = 1
-    best, bj, bkx, bky = _scan(i, t, xi, yi, vxi, vyi, ri, cx, cy, dx0, dx1, dy0, dy1,
-                               pos, vel, radius, tref, head, nxt, wrap, geom_f, geom_i,
-                               sigma_uni)
+    best, bj, bkx, bky = _scan(
+        i,
+        t,
+        xi,
+        yi,
+        vxi,
+        vyi,
+        ri,
+        cx,
+        cy,
+        dx0,
+        dx1,
+        dy0,
+        dy1,
+        pos,
+        vel,
+        radius,
+        tref,
+        head,
+        nxt,
+        wrap,
+        geom_f,
+        geom_i,
+        sigma_uni,
+    )
     tpair = t + best
     if keep_pair:
         pj = pr_partner[i]
@@ -349,8 +416,27 @@ def _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
     pr_img[i, 0] = bkx
     pr_img[i, 1] = bky
 
-    _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, pr_img,
-            ev_time, ev_kind, ev_partner, geom_f, geom_i, walls)
+    _finish(
+        i,
+        t,
+        xi,
+        yi,
+        vxi,
+        vyi,
+        ri,
+        cx,
+        cy,
+        pr_time,
+        pr_partner,
+        pr_pcount,
+        pr_img,
+        ev_time,
+        ev_kind,
+        ev_partner,
+        geom_f,
+        geom_i,
+        walls,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -360,8 +446,27 @@ def _grid_x(t, geom_f):
 
 
 @njit(cache=True, inline="always")
-def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, pr_img,
-            ev_time, ev_kind, ev_partner, geom_f, geom_i, walls):
+def _finish(
+    i,
+    t,
+    xi,
+    yi,
+    vxi,
+    vyi,
+    ri,
+    cx,
+    cy,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    geom_f,
+    geom_i,
+    walls,
+):
     """Choose i's next event: its stored best pair event, a wall, or a cell crossing."""
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
@@ -424,14 +529,57 @@ def _finish(i, t, xi, yi, vxi, vyi, ri, cx, cy, pr_time, pr_partner, pr_pcount, 
 
 
 @njit(**KERNEL)
-def _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                  ev_time, ev_kind, ev_partner,
-                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed):
+def _predict_call(
+    i,
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    cell,
+    head,
+    nxt,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    geom_f,
+    geom_i,
+    walls,
+    crossed,
+):
     """:func:`_predict`, out of line (for the rare callers: start-up, Lees-Edwards
     epochs), so that the event loop holds the only inlined copy."""
-    _predict(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-             ev_time, ev_kind, ev_partner,
-             pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed, 0.0)
+    _predict(
+        i,
+        t,
+        pos,
+        vel,
+        radius,
+        tref,
+        cell,
+        head,
+        nxt,
+        wrap,
+        count,
+        ev_time,
+        ev_kind,
+        ev_partner,
+        pr_time,
+        pr_partner,
+        pr_pcount,
+        pr_img,
+        geom_f,
+        geom_i,
+        walls,
+        crossed,
+        0.0,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -478,8 +626,26 @@ def _cell_of(x, y, geom_f, geom_i):
 
 
 @njit(**KERNEL)
-def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-            pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
+def _regrid(
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    cell,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    qt,
+    qi,
+    geom_f,
+    geom_i,
+    walls,
+):
     """Let the cell grid follow the mean flow: set its velocity to the mean u now.
 
     The grid does not jump (its origin is continuous in time), so no particle changes
@@ -498,9 +664,27 @@ def _regrid(t, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
     nx = geom_i[G_NX]
     for i in range(n):
         xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
-        _finish(i, t, xi, yi, vxi, vyi, radius[i], cell[i] % nx, cell[i] // nx, pr_time,
-                pr_partner, pr_pcount, pr_img, ev_time, ev_kind, ev_partner,
-                geom_f, geom_i, walls)
+        _finish(
+            i,
+            t,
+            xi,
+            yi,
+            vxi,
+            vyi,
+            radius[i],
+            cell[i] % nx,
+            cell[i] // nx,
+            pr_time,
+            pr_partner,
+            pr_pcount,
+            pr_img,
+            ev_time,
+            ev_kind,
+            ev_partner,
+            geom_f,
+            geom_i,
+            walls,
+        )
     queue_build(ev_time, qt, qi)
 
 
@@ -548,9 +732,31 @@ def _next_epoch(t, geom_f):
 
 
 @njit(**KERNEL)
-def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
-               ev_time, ev_kind, ev_partner,
-               pr_time, pr_partner, pr_pcount, pr_img, qt, qi, geom_f, geom_i, walls):
+def initialize(
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    cell,
+    head,
+    nxt,
+    prv,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    qt,
+    qi,
+    geom_f,
+    geom_i,
+    walls,
+):
     """Build the cell lists, predict every particle's first event and build the queue.
 
     Positions must already be wrapped into the primary cell (x in [0, Lx)).
@@ -571,9 +777,30 @@ def initialize(t, pos, vel, radius, tref, cell, head, nxt, prv, wrap, count,
         _cell_insert(i, _cell_of(xg, pos[i, 1], geom_f, geom_i), cell, head, nxt, prv)
     for i in range(n):
         pr_partner[i] = -1
-        _predict_call(i, t, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                 ev_time, ev_kind, ev_partner,
-                 pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, -1)
+        _predict_call(
+            i,
+            t,
+            pos,
+            vel,
+            radius,
+            tref,
+            cell,
+            head,
+            nxt,
+            wrap,
+            count,
+            ev_time,
+            ev_kind,
+            ev_partner,
+            pr_time,
+            pr_partner,
+            pr_pcount,
+            pr_img,
+            geom_f,
+            geom_i,
+            walls,
+            -1,
+        )
     ev_time[n] = _next_epoch(t, geom_f) if geom_i[G_YMODE] == YMODE_PERIODIC else INF
     queue_build(ev_time, qt, qi)
 
@@ -660,12 +887,44 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
 
 
 @njit(**KERNEL)
-def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_coll,
-            cell, head, nxt, prv, wrap, count,
-            ev_time, ev_kind, ev_partner,
-            pr_time, pr_partner, pr_pcount, pr_img, qt, qi,
-            geom_f, geom_i, walls, pair_params, counters, log, diag,
-            t_stop, max_collisions, max_events, ahead):
+def advance(
+    clock,
+    pos,
+    vel,
+    spin,
+    radius,
+    mass,
+    inertia,
+    species,
+    tref,
+    last_coll,
+    cell,
+    head,
+    nxt,
+    prv,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    qt,
+    qi,
+    geom_f,
+    geom_i,
+    walls,
+    pair_params,
+    counters,
+    log,
+    diag,
+    t_stop,
+    max_collisions,
+    max_events,
+    ahead,
+):
     """Process events in time order until the next one is later than ``t_stop``, or
     ``max_collisions`` collisions (pair + wall) or ``max_events`` events have been done, or
     the collision log is full. ``clock[0]`` is the simulated time; it is set to ``t_stop``
@@ -724,10 +983,30 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             for k in range(n):
                 cyk = cell[k] // nx
                 if cyk == 0 or cyk == ny - 1:
-                    _predict_call(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                                  ev_time, ev_kind, ev_partner,
-                                  pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls,
-                                  -1)
+                    _predict_call(
+                        k,
+                        te,
+                        pos,
+                        vel,
+                        radius,
+                        tref,
+                        cell,
+                        head,
+                        nxt,
+                        wrap,
+                        count,
+                        ev_time,
+                        ev_kind,
+                        ev_partner,
+                        pr_time,
+                        pr_partner,
+                        pr_pcount,
+                        pr_img,
+                        geom_f,
+                        geom_i,
+                        walls,
+                        -1,
+                    )
                     queue_update(ev_time, qt, qi, k)
             ev_time[n] = _next_epoch(te, geom_f)
             queue_update(ev_time, qt, qi, n)
@@ -812,8 +1091,9 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 counters[C_FLOOR_PAIR] += 1
             ri, mi, ii = _disk(i, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
             rj, mj, ij = _disk(j, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
-            pn, pt = pair_impulse_sep(nxv, nyv, gvx, gvy, spin[i], spin[j], ri, rj, mi, mj,
-                                      ii, ij, sep, b, mu)
+            pn, pt = pair_impulse_sep(
+                nxv, nyv, gvx, gvy, spin[i], spin[j], ri, rj, mi, mj, ii, ij, sep, b, mu
+            )
             px = pn * nxv - pt * nyv
             py = pn * nyv + pt * nxv
             gt = -gvx * nyv + gvy * nxv + ri * spin[i] + rj * spin[j]
@@ -875,8 +1155,23 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                 pn, pt = type_b_impulse(0.0, nyv, gvx, gvy, mi, sep)
                 dspin = 0.0
             else:
-                pn, pt = pair_impulse_sep(0.0, nyv, gvx, gvy, spin[i], 0.0, ri, 0.0, mi, INF,
-                                          ii, INF, sep, walls[w, W_B], walls[w, W_MU])
+                pn, pt = pair_impulse_sep(
+                    0.0,
+                    nyv,
+                    gvx,
+                    gvy,
+                    spin[i],
+                    0.0,
+                    ri,
+                    0.0,
+                    mi,
+                    INF,
+                    ii,
+                    INF,
+                    sep,
+                    walls[w, W_B],
+                    walls[w, W_MU],
+                )
                 dspin = -ri * pt / ii
             px = -pt * nyv
             py = pn * nyv
@@ -885,8 +1180,7 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
             vel[i, 0] -= px / mi
             vel[i, 1] -= py / mi
             spin[i] += dspin
-            e1 = (0.5 * mi * ((vel[i, 0] - uw) ** 2 + vel[i, 1] ** 2)
-                  + 0.5 * ii * spin[i] ** 2)
+            e1 = 0.5 * mi * ((vel[i, 0] - uw) ** 2 + vel[i, 1] ** 2) + 0.5 * ii * spin[i] ** 2
             count[i] += 1
             if tc_on:
                 last_coll[i] = te
@@ -956,18 +1250,55 @@ def advance(clock, pos, vel, spin, radius, mass, inertia, species, tref, last_co
                     break
                 k = p1
                 crossed = -1
-            _predict(k, te, pos, vel, radius, tref, cell, head, nxt, wrap, count,
-                     ev_time, ev_kind, ev_partner,
-                     pr_time, pr_partner, pr_pcount, pr_img, geom_f, geom_i, walls, crossed,
-                     sigma_uni)
+            _predict(
+                k,
+                te,
+                pos,
+                vel,
+                radius,
+                tref,
+                cell,
+                head,
+                nxt,
+                wrap,
+                count,
+                ev_time,
+                ev_kind,
+                ev_partner,
+                pr_time,
+                pr_partner,
+                pr_pcount,
+                pr_img,
+                geom_f,
+                geom_i,
+                walls,
+                crossed,
+                sigma_uni,
+            )
             queue_update(ev_time, qt, qi, k)
         if stale:
             continue
-        if (regrid > 0 and kind != EV_CELL
-                and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0):
-            _regrid(te, pos, vel, radius, tref, cell, ev_time, ev_kind, ev_partner,
-                    pr_time, pr_partner, pr_pcount, pr_img, qt,
-                    qi, geom_f, geom_i, walls)
+        if regrid > 0 and kind != EV_CELL and (counters[C_PAIR] + counters[C_WALL]) % regrid == 0:
+            _regrid(
+                te,
+                pos,
+                vel,
+                radius,
+                tref,
+                cell,
+                ev_time,
+                ev_kind,
+                ev_partner,
+                pr_time,
+                pr_partner,
+                pr_pcount,
+                pr_img,
+                qt,
+                qi,
+                geom_f,
+                geom_i,
+                walls,
+            )
         if debug:
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
             if ov > diag[D_MAX_OVERLAP]:

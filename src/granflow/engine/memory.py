@@ -33,8 +33,7 @@ def _aligned(nbytes: int) -> int:
     return (nbytes + _ALIGN - 1) // _ALIGN * _ALIGN
 
 
-def pooled(arrays: dict[str, np.ndarray], min_bytes: int | None = None
-           ) -> dict[str, np.ndarray]:
+def pooled(arrays: dict[str, np.ndarray], min_bytes: int | None = None) -> dict[str, np.ndarray]:
     """C-contiguous copies of ``arrays`` (same shapes, dtypes and values) placed in one
     block of memory advised for huge pages; the arrays themselves if they total fewer
     than ``min_bytes`` (default :data:`MIN_POOL_BYTES`; nothing to gain).
@@ -62,7 +61,7 @@ def pooled(arrays: dict[str, np.ndarray], min_bytes: int | None = None
     off = (-buf.ctypes.data) % HUGE_PAGE
     out = {}
     for name, a in arrays.items():
-        v = buf[off:off + a.nbytes].view(a.dtype).reshape(a.shape)
+        v = buf[off : off + a.nbytes].view(a.dtype).reshape(a.shape)
         v[...] = a
         out[name] = v
         off += _aligned(a.nbytes)
@@ -84,16 +83,32 @@ def prefetch(typingctx, arr, idx):
         index = [context.cast(builder, args[1], idxty, types.intp)]
         index += [context.get_constant(types.intp, 0)] * (aryty.ndim - 1)
         ptr = cgutils.get_item_pointer2(
-            context, builder, ary.data, cgutils.unpack_tuple(builder, ary.shape, aryty.ndim),
-            cgutils.unpack_tuple(builder, ary.strides, aryty.ndim), aryty.layout, index,
-            wraparound=False, boundscheck=False)
+            context,
+            builder,
+            ary.data,
+            cgutils.unpack_tuple(builder, ary.shape, aryty.ndim),
+            cgutils.unpack_tuple(builder, ary.strides, aryty.ndim),
+            aryty.layout,
+            index,
+            wraparound=False,
+            boundscheck=False,
+        )
         i8p = ir.IntType(8).as_pointer()
         i32 = ir.IntType(32)
         fn = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
-            "llvm.prefetch.p0i8")
-        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
-                          ir.Constant(i32, 1)])
+            builder.module,
+            ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+            "llvm.prefetch.p0i8",
+        )
+        builder.call(
+            fn,
+            [
+                builder.bitcast(ptr, i8p),
+                ir.Constant(i32, 0),
+                ir.Constant(i32, 3),
+                ir.Constant(i32, 1),
+            ],
+        )
         return context.get_dummy_value()
 
     return sig, codegen

@@ -120,8 +120,18 @@ DIGEST = "digest"
 REBUILT = ("queue_t", "queue_i")
 #: The checkpoint's file name in a run directory (:data:`granflow.io.rundir.CHECKPOINT`).
 CHECKPOINT_NAME = CHECKPOINT
-STATE_FIELDS = ("pos", "vel", "spin", "radius", "mass", "inertia", "species", "tref", "wrap",
-                "clock")  # at least these; any other array field of State is saved too
+STATE_FIELDS = (
+    "pos",
+    "vel",
+    "spin",
+    "radius",
+    "mass",
+    "inertia",
+    "species",
+    "tref",
+    "wrap",
+    "clock",
+)  # at least these; any other array field of State is saved too
 #: State arrays an older file may lack, and their meaning then: ``tag`` (row = id).
 OPTIONAL_STATE = ("tag",)
 #: Python-level attributes of a :class:`Simulation` (besides ``wall_seconds``) that carry
@@ -142,8 +152,11 @@ def _state_fields(state: Any) -> list[str]:
     """Every array field of the State (the known ones first)."""
     from dataclasses import fields
 
-    extra = [f.name for f in fields(state) if f.name not in STATE_FIELDS
-             and isinstance(getattr(state, f.name), np.ndarray)]
+    extra = [
+        f.name
+        for f in fields(state)
+        if f.name not in STATE_FIELDS and isinstance(getattr(state, f.name), np.ndarray)
+    ]
     return list(STATE_FIELDS) + extra
 
 
@@ -175,8 +188,11 @@ def _trigger_attrs(trigger: Any) -> dict[str, Any]:
     if trigger is None:
         return {"trigger": "none"}
     if type(trigger) is Periodic:
-        return {"trigger": "periodic", "interval": float(trigger.interval),
-                "phase": float(trigger.phase)}
+        return {
+            "trigger": "periodic",
+            "interval": float(trigger.interval),
+            "phase": float(trigger.phase),
+        }
     if type(trigger) is EveryCollisions:
         return {"trigger": "collisions", "n": int(trigger.n)}
     return {"trigger": "other", "repr": repr(trigger)}
@@ -200,8 +216,10 @@ def _write_state_dict(group, d: dict[str, Any], owner: str) -> None:
         raise TypeError(f"{owner}.state_dict() must return a dict, got {type(d).__name__}")
     for k, v in d.items():
         if not isinstance(k, str) or not k or "/" in k:
-            raise TypeError(f"{owner}.state_dict(): key {k!r} must be a non-empty str "
-                            "without '/' (the dict must be flat)")
+            raise TypeError(
+                f"{owner}.state_dict(): key {k!r} must be a non-empty str "
+                "without '/' (the dict must be flat)"
+            )
         if v is None:
             ds = group.create_dataset(k, data=np.zeros(0))
             ds.attrs["kind"] = "none"
@@ -216,13 +234,17 @@ def _write_state_dict(group, d: dict[str, Any], owner: str) -> None:
             ds.attrs["kind"] = "scalar"
         elif isinstance(v, np.ndarray):
             if v.dtype.kind not in "biuf":
-                raise TypeError(f"{owner}.state_dict()[{k!r}]: dtype {v.dtype} not supported "
-                                "(numeric or bool arrays only)")
+                raise TypeError(
+                    f"{owner}.state_dict()[{k!r}]: dtype {v.dtype} not supported "
+                    "(numeric or bool arrays only)"
+                )
             _write_array(group, k, v)
             group[k].attrs["kind"] = "array"
         else:
-            raise TypeError(f"{owner}.state_dict()[{k!r}]: {type(v).__name__} is not a numpy "
-                            "array or a scalar (the dict must be flat)")
+            raise TypeError(
+                f"{owner}.state_dict()[{k!r}]: {type(v).__name__} is not a numpy "
+                "array or a scalar (the dict must be flat)"
+            )
 
 
 def _read_state_dict(group) -> dict[str, Any]:
@@ -255,10 +277,12 @@ def _canon(v: Any) -> bytes:
     a = np.asarray(v)
     if a.dtype.kind == "O":
         parts = [_canon(x) for x in a.ravel()]
-        return b"O" + repr(a.shape).encode() + b"".join(
-            len(x).to_bytes(8, "little") + x for x in parts)
-    return b"A" + a.dtype.str.encode() + repr(a.shape).encode() + \
-        np.ascontiguousarray(a).tobytes()
+        return (
+            b"O"
+            + repr(a.shape).encode()
+            + b"".join(len(x).to_bytes(8, "little") + x for x in parts)
+        )
+    return b"A" + a.dtype.str.encode() + repr(a.shape).encode() + np.ascontiguousarray(a).tobytes()
 
 
 def _digest(f) -> str:
@@ -302,13 +326,16 @@ def _check_digest(f, p: Path, version: int) -> None:
         return  # written before the digest: nothing to check against
     stored = f.attrs.get(DIGEST)
     if stored is None:
-        raise CheckpointError(f"{p}: damaged checkpoint: format version {version} stores a "
-                              f"'{DIGEST}' attribute and this file has none")
+        raise CheckpointError(
+            f"{p}: damaged checkpoint: format version {version} stores a "
+            f"'{DIGEST}' attribute and this file has none"
+        )
     if _str(stored) != _digest(f):
         raise CheckpointError(
             f"{p}: damaged checkpoint: its attributes and scalar fields do not match the "
             "digest stored with them (a flipped bit, or an edited file), so it cannot be "
-            "trusted to continue the run; resume from a good copy, or start the run again")
+            "trusted to continue the run; resume from a good copy, or start the run again"
+        )
 
 
 # --------------------------------------------------------------------------- records
@@ -402,8 +429,14 @@ class Checkpoint:
         if src is None:
             raise CheckpointError(f"{self.path}: {what} is missing")
         lim = np.iinfo(dest.dtype) if dest.dtype.kind == "i" else None
-        if (lim is not None and src.dtype.kind == "i" and dest.shape == src.shape
-                and src.size and lim.min <= src.min() and src.max() <= lim.max):
+        if (
+            lim is not None
+            and src.dtype.kind == "i"
+            and dest.shape == src.shape
+            and src.size
+            and lim.min <= src.min()
+            and src.max() <= lim.max
+        ):
             # an index array saved with another integer width (the engine's index arrays
             # were int64 before they became int32): the values fit, so take them
             dest[...] = src
@@ -441,11 +474,19 @@ class Checkpoint:
 
 
 # --------------------------------------------------------------------------- writing
-def save_checkpoint(path: str | Path, sim: Simulation, *, target_collisions: int | None = None,
-                    target_time: float | None = None, measure: Any = None,
-                    runner: dict[str, Any] | None = None, complete: bool = False,
-                    interrupted: str = "", firing: Any = None,
-                    wall_seconds: float | None = None) -> Path:
+def save_checkpoint(
+    path: str | Path,
+    sim: Simulation,
+    *,
+    target_collisions: int | None = None,
+    target_time: float | None = None,
+    measure: Any = None,
+    runner: dict[str, Any] | None = None,
+    complete: bool = False,
+    interrupted: str = "",
+    firing: Any = None,
+    wall_seconds: float | None = None,
+) -> Path:
     """Write ``sim`` to ``path`` atomically; returns the path.
 
     ``target_*``: the run's goal (absolute). ``measure``: an object with ``state_dict()``
@@ -457,8 +498,17 @@ def save_checkpoint(path: str | Path, sim: Simulation, *, target_collisions: int
     ``path`` is then left as it was."""
     p = Path(path)
     try:
-        data = _serialise(sim, target_collisions, target_time, measure, runner or {},
-                          complete, interrupted, firing, wall_seconds)
+        data = _serialise(
+            sim,
+            target_collisions,
+            target_time,
+            measure,
+            runner or {},
+            complete,
+            interrupted,
+            firing,
+            wall_seconds,
+        )
         _check_room(p, len(data))
         write_bytes_atomic(p, data)
     except CheckpointError:
@@ -473,16 +523,35 @@ def save_checkpoint(path: str | Path, sim: Simulation, *, target_collisions: int
 _IMAGES = itertools.count()
 
 
-def _serialise(sim: Simulation, target_collisions, target_time, measure, runner, complete,
-               interrupted, firing, wall_seconds) -> bytes:
+def _serialise(
+    sim: Simulation,
+    target_collisions,
+    target_time,
+    measure,
+    runner,
+    complete,
+    interrupted,
+    firing,
+    wall_seconds,
+) -> bytes:
     """The checkpoint file's bytes, built in memory (nothing touches the disk, and no
     Python code runs inside HDF5 while it is built)."""
     import h5py
 
     name = f"granflow-checkpoint-{os.getpid()}-{next(_IMAGES)}.h5"  # in memory only
     with h5py.File(name, "w", driver="core", backing_store=False) as f:
-        _write(f, sim, target_collisions, target_time, measure, runner, complete,
-               interrupted, firing, wall_seconds)
+        _write(
+            f,
+            sim,
+            target_collisions,
+            target_time,
+            measure,
+            runner,
+            complete,
+            interrupted,
+            firing,
+            wall_seconds,
+        )
         f.attrs[DIGEST] = _digest(f)
         f.flush()
         return bytes(f.id.get_file_image())
@@ -507,8 +576,10 @@ def _check_room(p: Path, size: int) -> None:
     if free < size + ROOM_MARGIN:
         raise CheckpointError(
             f"cannot write checkpoint {p}: the disk is full ({free:,d} bytes free, the "
-            f"checkpoint needs {size:,d} and {ROOM_MARGIN:,d} to spare)" + _intact(p)
-            + "; free some space, then continue from the last checkpoint")
+            f"checkpoint needs {size:,d} and {ROOM_MARGIN:,d} to spare)"
+            + _intact(p)
+            + "; free some space, then continue from the last checkpoint"
+        )
 
 
 def _intact(p: Path) -> str:
@@ -521,13 +592,25 @@ def _write_failed(p: Path, err: OSError) -> str:
         return f"cannot write checkpoint {p}: {err}" + _intact(p)
     why = f"[Errno {err.errno}] {os.strerror(err.errno)}"
     if err.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)):
-        why += " (the disk, or the quota, is full: free some space, then continue from " \
-               "the last checkpoint)"
+        why += (
+            " (the disk, or the quota, is full: free some space, then continue from "
+            "the last checkpoint)"
+        )
     return f"cannot write checkpoint {p}: {why}" + _intact(p)
 
 
-def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, complete,
-           interrupted, firing, wall_seconds) -> None:
+def _write(
+    f,
+    sim: Simulation,
+    target_collisions,
+    target_time,
+    measure,
+    runner,
+    complete,
+    interrupted,
+    firing,
+    wall_seconds,
+) -> None:
     st = sim.state
     a = f.attrs
     a["format"] = FORMAT
@@ -558,8 +641,9 @@ def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, 
         _write_array(g, name, arr)
     g = f.create_group("observers")
     att = sim._attached
-    for k, (at, key) in enumerate(zip(att, _keys([_qualname(x.observer) for x in att]),
-                                      strict=True)):
+    for k, (at, key) in enumerate(
+        zip(att, _keys([_qualname(x.observer) for x in att]), strict=True)
+    ):
         o = g.create_group(f"{k:03d}")
         o.attrs["name"] = _qualname(at.observer)
         o.attrs["key"] = key
@@ -576,13 +660,15 @@ def _write(f, sim: Simulation, target_collisions, target_time, measure, runner, 
         state = state_dict() if state_dict is not None else None
         o.attrs["stateful"] = state is not None
         if state is not None:
-            _write_state_dict(o.create_group("state", track_order=True), state,
-                              _qualname(at.observer))
+            _write_state_dict(
+                o.create_group("state", track_order=True), state, _qualname(at.observer)
+            )
     if measure is not None and hasattr(measure, "state_dict"):
         # in the dict's order (version 3): what a load_state_dict builds from it keeps
         # the original's order (the keys of a summary, say)
-        _write_state_dict(f.create_group("measure", track_order=True), measure.state_dict(),
-                          _qualname(measure))
+        _write_state_dict(
+            f.create_group("measure", track_order=True), measure.state_dict(), _qualname(measure)
+        )
     g = f.create_group("runner")
     for k, v in runner.items():
         g.attrs[k] = v
@@ -602,13 +688,14 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
                 fmt = fmt.decode()
             if fmt != FORMAT:
                 raise CheckpointError(
-                    f"{p}: not a granflow checkpoint (an HDF5 file without "
-                    f"format = {FORMAT!r})")
+                    f"{p}: not a granflow checkpoint (an HDF5 file without format = {FORMAT!r})"
+                )
             version = int(f.attrs["format_version"])
             if version > FORMAT_VERSION:
                 raise CheckpointError(
                     f"{p}: checkpoint format version {version} is newer than this granflow "
-                    f"reads ({FORMAT_VERSION}); upgrade granflow")
+                    f"reads ({FORMAT_VERSION}); upgrade granflow"
+                )
             _check_digest(f, p, version)
             return _read(f, p, version)
     except CheckpointError:
@@ -616,8 +703,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     except ConfigError as err:
         raise CheckpointError(f"{p}: the stored configuration is invalid: {err}") from None
     except (KeyError, OSError, ValueError, TypeError, RuntimeError) as err:
-        raise CheckpointError(f"{p}: damaged checkpoint ({type(err).__name__}: {err})") \
-            from None
+        raise CheckpointError(f"{p}: damaged checkpoint ({type(err).__name__}: {err})") from None
 
 
 def _open(path: str | Path):
@@ -632,7 +718,8 @@ def _open(path: str | Path):
         return p, h5py.File(p, "r")
     except (OSError, ValueError) as err:
         raise CheckpointError(
-            f"{p}: not a readable HDF5 file (truncated or corrupt?): {err}") from None
+            f"{p}: not a readable HDF5 file (truncated or corrupt?): {err}"
+        ) from None
 
 
 def _str(x: Any) -> str:
@@ -648,15 +735,19 @@ def _read(f, p: Path, version: int) -> Checkpoint:
         config = Config.from_toml(toml)
     h = _str(a["config_hash"])
     if config.trajectory_hash() != h:
-        raise CheckpointError(f"{p}: the stored configuration does not match its hash "
-                              "(damaged file)")
+        raise CheckpointError(
+            f"{p}: the stored configuration does not match its hash (damaged file)"
+        )
     missing = [n for n in STATE_FIELDS if n not in f["state"]]
     if missing:
         raise CheckpointError(f"{p}: state arrays missing: {', '.join(missing)}")
     state = {name: np.array(f["state"][name][...]) for name in f["state"]}
     engine = {name: np.array(f["engine"][name][...]) for name in f["engine"]}
-    missing = [fl for fl in core.EngineArrays.__dataclass_fields__
-               if fl not in engine and fl not in REBUILT]
+    missing = [
+        fl
+        for fl in core.EngineArrays.__dataclass_fields__
+        if fl not in engine and fl not in REBUILT
+    ]
     if missing:
         raise CheckpointError(f"{p}: engine arrays missing: {', '.join(missing)}")
     observers = []
@@ -665,35 +756,59 @@ def _read(f, p: Path, version: int) -> Checkpoint:
         oa = {kk: (_str(v) if isinstance(v, bytes | str) else v) for kk, v in o.attrs.items()}
         trig = {kk: oa[kk] for kk in ("trigger", "interval", "phase", "n", "repr") if kk in oa}
         trig = {kk: (v.item() if hasattr(v, "item") else v) for kk, v in trig.items()}
-        observers.append(ObserverRecord(
-            name=oa["name"], key=oa["key"], trigger=trig, next_time=float(oa["next_time"]),
-            next_count=int(oa["next_count"]),
-            state=_read_state_dict(o["state"]) if "state" in o else None))
+        observers.append(
+            ObserverRecord(
+                name=oa["name"],
+                key=oa["key"],
+                trigger=trig,
+                next_time=float(oa["next_time"]),
+                next_count=int(oa["next_count"]),
+                state=_read_state_dict(o["state"]) if "state" in o else None,
+            )
+        )
     measure = _read_state_dict(f["measure"]) if "measure" in f else None
     runner = {}
     if "runner" in f:
         for k, v in f["runner"].attrs.items():
-            runner[k] = _str(v) if isinstance(v, bytes | str) else (
-                v.item() if hasattr(v, "item") else v)
+            runner[k] = (
+                _str(v) if isinstance(v, bytes | str) else (v.item() if hasattr(v, "item") else v)
+            )
     tc = int(a["target_collisions"])
     tt = float(a["target_time"])
     rng = _str(a.get("rng_state", ""))
     return Checkpoint(
-        path=p, format_version=version, granflow_version=_str(a["granflow_version"]),
-        created=_str(a["created"]), config=config, config_toml=toml, config_hash=h,
-        time=float(a["time"]), collisions=int(a["collisions"]),
+        path=p,
+        format_version=version,
+        granflow_version=_str(a["granflow_version"]),
+        created=_str(a["created"]),
+        config=config,
+        config_toml=toml,
+        config_hash=h,
+        time=float(a["time"]),
+        collisions=int(a["collisions"]),
         wall_seconds=float(a["wall_seconds"]),
         target_collisions=None if tc < 0 else tc,
         target_time=None if math.isnan(tt) else tt,
-        complete=bool(a["complete"]), interrupted=_str(a["interrupted"]),
-        state=state, engine=engine, observers=observers, measure=measure, runner=runner,
+        complete=bool(a["complete"]),
+        interrupted=_str(a["interrupted"]),
+        state=state,
+        engine=engine,
+        observers=observers,
+        measure=measure,
+        runner=runner,
         rng_state=json.loads(rng) if rng else None,
         sim_attrs=json.loads(_str(a.get("sim_attrs", "{}")) or "{}"),
     )
 
 
-def load_checkpoint(path: str | Path, config: Config | None = None, *, observers=(),
-                    measure: Any = None, force: bool = False) -> Simulation:
+def load_checkpoint(
+    path: str | Path,
+    config: Config | None = None,
+    *,
+    observers=(),
+    measure: Any = None,
+    force: bool = False,
+) -> Simulation:
     """Rebuild the :class:`Simulation` saved at ``path`` (a file or a run directory).
 
     ``config`` defaults to the stored one; a different one is refused unless ``force``.
@@ -728,11 +843,15 @@ def checkpoint_info(path: str | Path) -> dict[str, Any]:
             for k, v in f.attrs.items():
                 if k in ("config_toml", "config_json", "rng_state", "sim_attrs", DIGEST):
                     continue
-                out[k] = _str(v) if isinstance(v, bytes | str) else (
-                    v.item() if hasattr(v, "item") else v)
+                out[k] = (
+                    _str(v)
+                    if isinstance(v, bytes | str)
+                    else (v.item() if hasattr(v, "item") else v)
+                )
             out["n_particles"] = int(f["state"].attrs["n"])
-            out["observers"] = [_str(f["observers"][k].attrs["name"])
-                                for k in sorted(f["observers"])]
+            out["observers"] = [
+                _str(f["observers"][k].attrs["name"]) for k in sorted(f["observers"])
+            ]
             return out
     except CheckpointError:
         raise
@@ -753,10 +872,17 @@ class Checkpointer:
 
     wants_log = False
 
-    def __init__(self, path: str | Path, every_time: float | None = None,
-                 wall_interval: float | None = None, *, target_collisions: int | None = None,
-                 target_time: float | None = None, measure: Any = None,
-                 runner: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        every_time: float | None = None,
+        wall_interval: float | None = None,
+        *,
+        target_collisions: int | None = None,
+        target_time: float | None = None,
+        measure: Any = None,
+        runner: dict[str, Any] | None = None,
+    ) -> None:
         import time
 
         self._clock = time.perf_counter
@@ -792,13 +918,27 @@ class Checkpointer:
         self.write(sim)
         return True
 
-    def write(self, sim: Simulation, *, complete: bool = False, interrupted: str = "",
-              firing: bool = False, wall_seconds: float | None = None) -> Path:
+    def write(
+        self,
+        sim: Simulation,
+        *,
+        complete: bool = False,
+        interrupted: str = "",
+        firing: bool = False,
+        wall_seconds: float | None = None,
+    ) -> Path:
         p = save_checkpoint(
-            self.path, sim, target_collisions=self.target_collisions,
-            target_time=self.target_time, measure=self.measure, runner=self.runner,
-            complete=complete, interrupted=interrupted, firing=self if firing else None,
-            wall_seconds=self.wall_seconds() if wall_seconds is None else wall_seconds)
+            self.path,
+            sim,
+            target_collisions=self.target_collisions,
+            target_time=self.target_time,
+            measure=self.measure,
+            runner=self.runner,
+            complete=complete,
+            interrupted=interrupted,
+            firing=self if firing else None,
+            wall_seconds=self.wall_seconds() if wall_seconds is None else wall_seconds,
+        )
         self.writes += 1
         self._last = self._clock()
         return p

@@ -79,13 +79,20 @@ MOVIE = "movie.gif"
 
 #: every file a run writes
 RUN_FILES: tuple[str, ...] = (
-    CONFIG, STATUS, CHECKPOINT, *TRAJECTORIES, PROFILES_NC, PROFILES_CSV, SERIES_CSV,
+    CONFIG,
+    STATUS,
+    CHECKPOINT,
+    *TRAJECTORIES,
+    PROFILES_NC,
+    PROFILES_CSV,
+    SERIES_CSV,
     *(f"{s}.{f}" for s in (PROFILES_FIGURE, STRESS_FIGURE) for f in FIGURE_FORMATS),
-    SUMMARY, ERROR)
+    SUMMARY,
+    ERROR,
+)
 #: pictures granflow's commands draw from a run into its directory by default: stale once
 #: the run is replaced, so :func:`clear_run` deletes them too
-DERIVED_FILES: tuple[str, ...] = (*(f"{SNAPSHOT}.{f}" for f in FIGURE_FORMATS), MOVIE,
-                                  "movie.mp4")
+DERIVED_FILES: tuple[str, ...] = (*(f"{SNAPSHOT}.{f}" for f in FIGURE_FORMATS), MOVIE, "movie.mp4")
 
 #: the states of ``status.json``
 STATES = ("running", "interrupted", "failed", "complete")
@@ -113,16 +120,21 @@ def refusal(directory: str | Path, found: list[str]) -> str:
     """The message of a refused run directory."""
     d = str(directory)
     if found == [CONFIG]:
-        return (f"output directory {d!r} holds a {CONFIG} of another configuration; "
-                "--overwrite (Python: overwrite=True) replaces it; or choose another --out")
+        return (
+            f"output directory {d!r} holds a {CONFIG} of another configuration; "
+            "--overwrite (Python: overwrite=True) replaces it; or choose another --out"
+        )
     st = read_status(directory).get("state")
     what = f"a {st} run" if st in STATES else "a run"
     files = ", ".join(found[:4]) + (f" and {len(found) - 4} more" if len(found) > 4 else "")
-    hint = (f"`granflow resume {d}` continues it; " if CHECKPOINT in found
-            and st != "complete" else "")
-    return (f"output directory {d!r} already holds {what} ({files}); {hint}"
-            "--overwrite (Python: overwrite=True) deletes granflow's run files there and "
-            "starts a new run; or choose another --out")
+    hint = (
+        f"`granflow resume {d}` continues it; " if CHECKPOINT in found and st != "complete" else ""
+    )
+    return (
+        f"output directory {d!r} already holds {what} ({files}); {hint}"
+        "--overwrite (Python: overwrite=True) deletes granflow's run files there and "
+        "starts a new run; or choose another --out"
+    )
 
 
 def clear_run(directory: str | Path) -> list[str]:
@@ -162,9 +174,10 @@ def write_status(directory: str | Path, state: str, **fields: Any) -> Path:
     and ``fields``."""
     if state not in STATES:
         raise ValueError(f"status state = {state!r}: one of {', '.join(STATES)}")
-    return write_json_atomic(Path(directory) / STATUS,
-                             {"format": "granflow-status-1", "state": state, **fields,
-                              "updated": _now()})
+    return write_json_atomic(
+        Path(directory) / STATUS,
+        {"format": "granflow-status-1", "state": state, **fields, "updated": _now()},
+    )
 
 
 def pid_alive(pid: Any, host: Any = None) -> bool | None:
@@ -193,8 +206,7 @@ def run_state(directory: str | Path) -> dict[str, Any]:
     state = st.get("state", "")
     if state == "running":
         held = lock_held(directory)
-        if held is False or (held is None and pid_alive(st.get("pid"), st.get("host"))
-                             is False):
+        if held is False or (held is None and pid_alive(st.get("pid"), st.get("host")) is False):
             state = "killed"
     return {**st, "state": state}
 
@@ -254,11 +266,21 @@ class RunLock:
                         f"output directory {str(self.path.parent)!r}: another granflow "
                         f"process{holder} is running into it; wait for it to end or stop "
                         "it (Ctrl-C, or `kill PID`: it writes a checkpoint), then "
-                        f"`granflow resume {self.path.parent}`") from None
+                        f"`granflow resume {self.path.parent}`"
+                    ) from None
                 time.sleep(0.05)
         os.ftruncate(fd, 0)
-        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                 "command": self.command, "started": _now()}).encode())
+        os.write(
+            fd,
+            json.dumps(
+                {
+                    "pid": os.getpid(),
+                    "host": socket.gethostname(),
+                    "command": self.command,
+                    "started": _now(),
+                }
+            ).encode(),
+        )
         self._fd = fd
         return self
 
@@ -267,8 +289,10 @@ class RunLock:
         try:
             os.lseek(fd, 0, os.SEEK_SET)
             h = json.loads(os.read(fd, 4096).decode() or "{}")
-            return (f" ({h.get('command', 'run')}, pid {h.get('pid')} on {h.get('host')}, "
-                    f"since {h.get('started')})")
+            return (
+                f" ({h.get('command', 'run')}, pid {h.get('pid')} on {h.get('host')}, "
+                f"since {h.get('started')})"
+            )
         except (OSError, ValueError, AttributeError):
             return ""
 
@@ -298,15 +322,23 @@ class RunRecord:
     (a refusal: nothing was done) changes nothing. Recording never raises: a full disk
     must not hide the run's own error."""
 
-    def __init__(self, directory: str | Path, command: str,
-                 checkpoint_info: Callable[[Path], dict[str, Any]] | None = None,
-                 **fields: Any) -> None:
+    def __init__(
+        self,
+        directory: str | Path,
+        command: str,
+        checkpoint_info: Callable[[Path], dict[str, Any]] | None = None,
+        **fields: Any,
+    ) -> None:
         self.dir = Path(directory)
         self.command = command
         self._checkpoint_info = checkpoint_info
-        self.fields: dict[str, Any] = {"command": command, "pid": os.getpid(),
-                                       "host": socket.gethostname(), "started": _now(),
-                                       **fields}
+        self.fields: dict[str, Any] = {
+            "command": command,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": _now(),
+            **fields,
+        }
         self.sim: Any = None
         self.meas: Any = None
         self.phase = ""
@@ -375,9 +407,13 @@ class RunRecord:
             text, hint = self._report(err, state)
             write_text_atomic(self.dir / ERROR, text)
             verdict = getattr(err, "verdict", None)
-            self._write(state, error=_error_line(err), hint=hint,
-                        **({"signal": err.signal_name} if hasattr(err, "signal_name")
-                           else {}), **({"verdict": verdict} if verdict else {}))
+            self._write(
+                state,
+                error=_error_line(err),
+                hint=hint,
+                **({"signal": err.signal_name} if hasattr(err, "signal_name") else {}),
+                **({"verdict": verdict} if verdict else {}),
+            )
         except Exception:  # noqa: BLE001 - never hide the run's own error
             pass
         return False
@@ -396,10 +432,13 @@ class RunRecord:
         ck = self._checkpoint()
         w = self._where()
         verdict = getattr(err, "verdict", None)
-        lines = [f"granflow {self.command} {state}: {_error_line(err)}", "",
-                 *([f"verdict    {verdict}"] if verdict else []),
-                 f"when       {_now()}, {time.monotonic() - self._t0:.1f} s after the "
-                 f"{self.command} started (pid {os.getpid()} on {socket.gethostname()})"]
+        lines = [
+            f"granflow {self.command} {state}: {_error_line(err)}",
+            "",
+            *([f"verdict    {verdict}"] if verdict else []),
+            f"when       {_now()}, {time.monotonic() - self._t0:.1f} s after the "
+            f"{self.command} started (pid {os.getpid()} on {socket.gethostname()})",
+        ]
         if w:
             where = f"t = {w['time']:.6g} sqrt(R/g), {w['collisions']:,d} collisions"
             if w.get("phase"):
@@ -408,20 +447,23 @@ class RunRecord:
             if w.get("progress"):
                 lines.append(f"progress   {w['progress']}")
         if ck is not None:
-            lines.append(f"checkpoint {CHECKPOINT}: t = {ck.get('time', 0.0):.6g}, "
-                         f"{int(ck.get('collisions', 0)):,d} collisions, written "
-                         f"{ck.get('created')}" + (" (complete)" if ck.get("complete")
-                                                    else ""))
-        hint = _hint(err, d, resumable=ck is not None and not ck.get("complete"),
-                     command=self.command)
+            lines.append(
+                f"checkpoint {CHECKPOINT}: t = {ck.get('time', 0.0):.6g}, "
+                f"{int(ck.get('collisions', 0)):,d} collisions, written "
+                f"{ck.get('created')}" + (" (complete)" if ck.get("complete") else "")
+            )
+        hint = _hint(
+            err, d, resumable=ck is not None and not ck.get("complete"), command=self.command
+        )
         lines.append(f"what to do {hint}")
         if verdict:  # an outcome of the flow the watchdog named, not a bug: no traceback
-            lines += ["", f"outcome ({verdict}; the last line is the error):",
-                      _error_line(err)]
+            lines += ["", f"outcome ({verdict}; the last line is the error):", _error_line(err)]
         else:
-            lines += ["", "traceback (the last line is the error):",
-                      "".join(traceback.format_exception(type(err), err, err.__traceback__))
-                      .rstrip()]
+            lines += [
+                "",
+                "traceback (the last line is the error):",
+                "".join(traceback.format_exception(type(err), err, err.__traceback__)).rstrip(),
+            ]
         return "\n".join(lines) + "\n", hint
 
 
@@ -431,22 +473,31 @@ def _error_line(err: BaseException) -> str:
 
 
 def _hint(err: BaseException, d: str, resumable: bool, command: str) -> str:
-    again = (f"start it again with `granflow run {d}/{CONFIG} --out {d} --overwrite` "
-             "(or into a new directory)")
+    again = (
+        f"start it again with `granflow run {d}/{CONFIG} --out {d} --overwrite` "
+        "(or into a new directory)"
+    )
     resume = f"continue from the last checkpoint with `granflow resume {d}`"
     if isinstance(err, KeyboardInterrupt):
-        return (resume if resumable else
-                f"nothing to resume from (no checkpoint was written); {again}")
+        return (
+            resume if resumable else f"nothing to resume from (no checkpoint was written); {again}"
+        )
     if isinstance(err, SimulationError):
-        return ("the run cannot go on as configured: change what the error says (edit a "
-                f"copy of {d}/{CONFIG}), then run it with `--out {d} --overwrite` or into "
-                "a new directory")
+        return (
+            "the run cannot go on as configured: change what the error says (edit a "
+            f"copy of {d}/{CONFIG}), then run it with `--out {d} --overwrite` or into "
+            "a new directory"
+        )
     if isinstance(err, ValueError):  # ConfigError among them
-        return (f"fix the value the error names (in a copy of {d}/{CONFIG}), then run it "
-                f"with `--out {d} --overwrite` or into a new directory")
+        return (
+            f"fix the value the error names (in a copy of {d}/{CONFIG}), then run it "
+            f"with `--out {d} --overwrite` or into a new directory"
+        )
     if isinstance(err, OSError):
         fix = "fix the cause (free disk space, permissions, the file named), then "
         return fix + (resume if resumable else again)
-    return ("this looks like a bug (in granflow, or in an observer attached to the run); "
-            f"please report it with this file. {resume.capitalize() if resumable else again}"
-            " may work once it is fixed")
+    return (
+        "this looks like a bug (in granflow, or in an observer attached to the run); "
+        f"please report it with this file. {resume.capitalize() if resumable else again}"
+        " may work once it is fixed"
+    )

@@ -121,8 +121,18 @@ class Frame:
         st = sim.state
         lx, ly, _, walls = _geometry(sim)
         o = st.by_tag  # rows in particle-id order, the same in every frame
-        return cls(st.time, sim.collisions, st.positions[o], st.velocities[o], st.spin[o],
-                   st.radius[o], st.species[o], lx, ly, walls)
+        return cls(
+            st.time,
+            sim.collisions,
+            st.positions[o],
+            st.velocities[o],
+            st.spin[o],
+            st.radius[o],
+            st.species[o],
+            lx,
+            ly,
+            walls,
+        )
 
 
 class _TrajectoryWriter:
@@ -131,8 +141,9 @@ class _TrajectoryWriter:
 
     wants_log = False
 
-    def __init__(self, path: str | Path, interval: float, *, append: bool = False,
-                 write_initial: bool = True) -> None:
+    def __init__(
+        self, path: str | Path, interval: float, *, append: bool = False, write_initial: bool = True
+    ) -> None:
         self.path = Path(path)
         self.interval = float(interval)
         self.trigger = Periodic(self.interval)
@@ -161,8 +172,9 @@ class GSDTrajectory(_TrajectoryWriter):
     """Write a HOOMD-schema GSD frame every ``interval`` of simulated time (and one at the
     start, unless ``append``). See the module docstring for the fields."""
 
-    def __init__(self, path: str | Path, interval: float, *, append: bool = False,
-                 write_initial: bool = True) -> None:
+    def __init__(
+        self, path: str | Path, interval: float, *, append: bool = False, write_initial: bool = True
+    ) -> None:
         super().__init__(path, interval, append=append, write_initial=write_initial)
         self.y_shift: float | None = None
         self.h0: float | None = None
@@ -244,8 +256,12 @@ class GSDTrajectory(_TrajectoryWriter):
     def state_dict(self) -> dict[str, Any]:
         self.flush()
         assert self.y_shift is not None and self.h0 is not None, "attach() first"
-        return {"frames": self.frames, "y_shift": float(self.y_shift), "h0": float(self.h0),
-                "interval": self.interval}
+        return {
+            "frames": self.frames,
+            "y_shift": float(self.y_shift),
+            "h0": float(self.h0),
+            "interval": self.interval,
+        }
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         import gsd.hoomd
@@ -275,8 +291,13 @@ def _truncate_gsd(path: Path, keep: int) -> None:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.close(fd)
         try:
-            with gsd.fl.open(tmp, "w", application=src.application, schema=src.schema,
-                             schema_version=src.schema_version) as dst:
+            with gsd.fl.open(
+                tmp,
+                "w",
+                application=src.application,
+                schema=src.schema,
+                schema_version=src.schema_version,
+            ) as dst:
                 for i in range(keep):
                     for name in names:
                         if src.chunk_exists(frame=i, name=name):
@@ -311,15 +332,19 @@ class XYZTrajectory(_TrajectoryWriter):
         h = ly if math.isfinite(ly) else max(h0, float(np.max(p[:, 1] + radius)))
         pbc = "T T F" if sim.config.system.kind in ("box", "shear") else "T F F"
         names = _type_names(st.species)
-        lines = [str(st.n),
-                 f'Lattice="{lx!r} 0.0 0.0 0.0 {h!r} 0.0 0.0 0.0 1.0" '
-                 f"Properties={XYZ_PROPERTIES} Time={st.time!r} "
-                 f'Collisions={sim.collisions} pbc="{pbc}" '
-                 f'Walls="{walls[0]!r} {walls[1]!r}"']
+        lines = [
+            str(st.n),
+            f'Lattice="{lx!r} 0.0 0.0 0.0 {h!r} 0.0 0.0 0.0 1.0" '
+            f"Properties={XYZ_PROPERTIES} Time={st.time!r} "
+            f'Collisions={sim.collisions} pbc="{pbc}" '
+            f'Walls="{walls[0]!r} {walls[1]!r}"',
+        ]
         for i in range(st.n):
-            lines.append(f"{names[species[i]]} {p[i, 0]:.12g} {p[i, 1]:.12g} "
-                         f"{v[i, 0]:.12g} {v[i, 1]:.12g} {radius[i]:.12g} "
-                         f"{spin[i]:.12g}")
+            lines.append(
+                f"{names[species[i]]} {p[i, 0]:.12g} {p[i, 1]:.12g} "
+                f"{v[i, 0]:.12g} {v[i, 1]:.12g} {radius[i]:.12g} "
+                f"{spin[i]:.12g}"
+            )
         try:
             self._file.write("\n".join(lines) + "\n")
         except OSError as err:
@@ -333,8 +358,7 @@ class XYZTrajectory(_TrajectoryWriter):
 
     def state_dict(self) -> dict[str, Any]:
         self.flush()
-        return {"frames": self.frames, "offset": int(self._file.tell()),
-                "interval": self.interval}
+        return {"frames": self.frames, "offset": int(self._file.tell()), "interval": self.interval}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.close()
@@ -403,28 +427,37 @@ def _gsd_frames(p: Path, frames) -> Iterator[Frame]:
         raise TrajectoryError(f"{p}: not a readable GSD file: {err}") from None
     with t:
         n = len(t)
-        idx = range(n) if frames is None else (
-            range(n)[frames] if isinstance(frames, slice) else frames)
+        idx = (
+            range(n)
+            if frames is None
+            else (range(n)[frames] if isinstance(frames, slice) else frames)
+        )
         for i in idx:
             f = t[i]
             log = f.log
-            ox, oy = log.get("granflow/origin", [-f.configuration.box[0] / 2,
-                                                 -f.configuration.box[1] / 2])
+            ox, oy = log.get(
+                "granflow/origin", [-f.configuration.box[0] / 2, -f.configuration.box[1] / 2]
+            )
             pos = np.asarray(f.particles.position, dtype=float)[:, :2] - [ox, oy]
             lx = float(f.configuration.box[0])
             ext = log.get("granflow/extent", [lx, f.configuration.box[1]])
             w0, w1 = (float(w) for w in log.get("granflow/walls", [math.nan, math.nan]))
             walls = (w0, w1)
-            spin = np.asarray(log[SPIN_CHUNK])[:, 2] if SPIN_CHUNK in log else np.zeros(
-                f.particles.N)
+            spin = (
+                np.asarray(log[SPIN_CHUNK])[:, 2] if SPIN_CHUNK in log else np.zeros(f.particles.N)
+            )
             yield Frame(
                 time=float(log["granflow/time"][0]) if "granflow/time" in log else float(i),
-                collisions=int(f.configuration.step), pos=pos,
+                collisions=int(f.configuration.step),
+                pos=pos,
                 vel=np.asarray(f.particles.velocity, dtype=float)[:, :2],
                 spin=np.asarray(spin, dtype=float),
                 radius=np.asarray(f.particles.diameter, dtype=float) / 2,
                 species=np.asarray(f.particles.typeid, dtype=np.int64),
-                lx=lx, ly=float(ext[1]), walls=walls)
+                lx=lx,
+                ly=float(ext[1]),
+                walls=walls,
+            )
 
 
 def _parse_comment(line: str) -> dict[str, str]:
@@ -462,13 +495,20 @@ def _xyz_frames(p: Path) -> Iterator[Frame]:
                 names = sorted({r[0] for r in rows})
                 data = np.array([[float(x) for x in r[1:]] for r in rows]).reshape(n, 6)
             except (ValueError, KeyError) as err:
-                raise TrajectoryError(f"{p}: bad extended-XYZ frame near line {lineno}: "
-                                      f"{err}") from None
+                raise TrajectoryError(
+                    f"{p}: bad extended-XYZ frame near line {lineno}: {err}"
+                ) from None
             w0, w1 = (float(w) for w in meta.get("Walls", "nan nan").split())
             kind_walls = (w0, w1)
-            yield Frame(time=float(meta.get("Time", "nan")),
-                        collisions=int(meta.get("Collisions", "0")), pos=data[:, 0:2],
-                        vel=data[:, 2:4], spin=data[:, 5], radius=data[:, 4],
-                        species=np.array([names.index(r[0]) for r in rows], dtype=np.int64),
-                        lx=lat[0], ly=lat[4] if meta.get("pbc") == "T T F" else math.inf,
-                        walls=kind_walls)
+            yield Frame(
+                time=float(meta.get("Time", "nan")),
+                collisions=int(meta.get("Collisions", "0")),
+                pos=data[:, 0:2],
+                vel=data[:, 2:4],
+                spin=data[:, 5],
+                radius=data[:, 4],
+                species=np.array([names.index(r[0]) for r in rows], dtype=np.int64),
+                lx=lat[0],
+                ly=lat[4] if meta.get("pbc") == "T T F" else math.inf,
+                walls=kind_walls,
+            )

@@ -66,7 +66,10 @@ def __getattr__(name: str):
     if name == "ChuteMeasurement":  # its name until granflow 0.2; it works for every geometry
         import warnings
 
-        warnings.warn("granflow.measure.ChuteMeasurement is now StandardMeasurement",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "granflow.measure.ChuteMeasurement is now StandardMeasurement",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return StandardMeasurement
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

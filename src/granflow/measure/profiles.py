@@ -105,8 +105,26 @@ def _add_strip(acc, kk, da, dm1, wm, u, v, om, g):
 
 
 @njit(cache=True)
-def _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, y0, w, n, periodic,
-            wall_lo, wall_hi, acc, scal):
+def _sample(
+    t,
+    pos,
+    vel,
+    tref,
+    spin,
+    radius,
+    mass,
+    inertia,
+    gx,
+    gy,
+    y0,
+    w,
+    n,
+    periodic,
+    wall_lo,
+    wall_hi,
+    acc,
+    scal,
+):
     """Add one sample (the state extrapolated to time t) into acc[NQ, n], scal[NS]."""
     ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
@@ -163,6 +181,7 @@ class _StripResults:
     _cache: dict[str, np.ndarray]
 
     if TYPE_CHECKING:  # the result properties are generated (below, at import)
+
         def __getattr__(self, name: str) -> np.ndarray: ...
 
     def _need(self) -> None:
@@ -199,10 +218,14 @@ class DepthProfile(_StripResults):
 
     wants_log = False
 
-    def __init__(self, grid: StripGrid, gravity: tuple[float, float] = (0.0, 0.0),
-                 walls: tuple[float, float] = (-math.inf, math.inf),
-                 wall_velocity: tuple[float, float] = (0.0, 0.0),
-                 max_blocks: int = 256) -> None:
+    def __init__(
+        self,
+        grid: StripGrid,
+        gravity: tuple[float, float] = (0.0, 0.0),
+        walls: tuple[float, float] = (-math.inf, math.inf),
+        wall_velocity: tuple[float, float] = (0.0, 0.0),
+        max_blocks: int = 256,
+    ) -> None:
         self.grid = grid
         self.gravity = (float(gravity[0]), float(gravity[1]))
         self.walls = (float(walls[0]), float(walls[1]))
@@ -217,8 +240,9 @@ class DepthProfile(_StripResults):
         self.t_last: float | None = None
 
     @classmethod
-    def for_simulation(cls, sim, strip_width: float | None = None,
-                       max_blocks: int = 256) -> DepthProfile:
+    def for_simulation(
+        cls, sim, strip_width: float | None = None, max_blocks: int = 256
+    ) -> DepthProfile:
         """The profile of ``sim``'s geometry (strip width: ``measure.strip_width``)."""
         w = strip_width if strip_width is not None else sim.config.measure.strip_width
         b = sim.boundary
@@ -255,8 +279,7 @@ class DepthProfile(_StripResults):
     def sample_state(self, st) -> None:
         """Sample a (lazy) :class:`~granflow.state.State` at its current time."""
         if self._begin(st):
-            self._add(st.time, st.pos, st.vel, st.tref, st.spin, st.radius, st.mass,
-                      st.inertia)
+            self._add(st.time, st.pos, st.vel, st.tref, st.spin, st.radius, st.mass, st.inertia)
 
     def _begin(self, st) -> bool:
         """Whether to sample the state now (handles duplicate firings, a pending reset and
@@ -292,17 +315,24 @@ class DepthProfile(_StripResults):
         """Ignore samples until :meth:`reset_at_next_sample` (e.g. during a transient)."""
         self.active = False
 
-    def compute(self, positions, velocities, spin, radius, mass, inertia,
-                time: float | None = None) -> DepthProfile:
+    def compute(
+        self, positions, velocities, spin, radius, mass, inertia, time: float | None = None
+    ) -> DepthProfile:
         """Add one sample of synchronized arrays (positions and velocities at one instant)."""
         p = np.ascontiguousarray(positions, dtype=float)
         v = np.ascontiguousarray(velocities, dtype=float)
         n = len(p)
         t = 0.0 if time is None else float(time)
-        self._add(t, p, v, np.full(n, t), np.ascontiguousarray(spin, dtype=float),
-                  np.ascontiguousarray(radius, dtype=float) * np.ones(n),
-                  np.ascontiguousarray(mass, dtype=float) * np.ones(n),
-                  np.ascontiguousarray(inertia, dtype=float) * np.ones(n))
+        self._add(
+            t,
+            p,
+            v,
+            np.full(n, t),
+            np.ascontiguousarray(spin, dtype=float),
+            np.ascontiguousarray(radius, dtype=float) * np.ones(n),
+            np.ascontiguousarray(mass, dtype=float) * np.ones(n),
+            np.ascontiguousarray(inertia, dtype=float) * np.ones(n),
+        )
         return self
 
     def _add(self, t, pos, vel, tref, spin, radius, mass, inertia) -> None:
@@ -310,8 +340,26 @@ class DepthProfile(_StripResults):
         gx, gy = self.gravity
         self._fit(_max_height(t, pos, vel, tref, gy, radius))
         n = self._acc.shape[-1]
-        _sample(t, pos, vel, tref, spin, radius, mass, inertia, gx, gy, g.y0, g.width, n,
-                g.periodic, self.walls[0], self.walls[1], self._acc.current, self._sc.current)
+        _sample(
+            t,
+            pos,
+            vel,
+            tref,
+            spin,
+            radius,
+            mass,
+            inertia,
+            gx,
+            gy,
+            g.y0,
+            g.width,
+            n,
+            g.periodic,
+            self.walls[0],
+            self.walls[1],
+            self._acc.current,
+            self._sc.current,
+        )
         self._end(t)
 
     # -- results ---------------------------------------------------------------------
@@ -330,8 +378,9 @@ class DepthProfile(_StripResults):
 
     def _need(self) -> None:
         if self._acc.n_samples == 0:
-            raise NotComputedError("DepthProfile: no samples yet (run the simulation or "
-                                   "call compute)")
+            raise NotComputedError(
+                "DepthProfile: no samples yet (run the simulation or call compute)"
+            )
 
     @property
     def n_strips(self) -> int:
@@ -374,8 +423,9 @@ class DepthProfile(_StripResults):
 
         def trot(S):
             om = mean(Q_WO, S)
-            return (S[..., Q_WGOO, :] - 2 * om * S[..., Q_WGO, :]
-                    + om * om * S[..., Q_WG, :]) / S[..., Q_W, :]
+            return (S[..., Q_WGOO, :] - 2 * om * S[..., Q_WGO, :] + om * om * S[..., Q_WG, :]) / S[
+                ..., Q_W, :
+            ]
 
         def nu3d(S):
             x = nu(S)
@@ -458,10 +508,14 @@ class DepthProfile(_StripResults):
 
     # -- checkpointing ---------------------------------------------------------------
     def state_dict(self) -> dict:
-        d = {**self._acc.state_dict("acc_"), **self._sc.state_dict("sc_"),
-             "reset_pending": bool(self._reset_pending), "active": bool(self.active),
-             "t_start": math.nan if self.t_start is None else float(self.t_start),
-             "t_last": math.nan if self.t_last is None else float(self.t_last)}
+        d = {
+            **self._acc.state_dict("acc_"),
+            **self._sc.state_dict("sc_"),
+            "reset_pending": bool(self._reset_pending),
+            "active": bool(self.active),
+            "t_start": math.nan if self.t_start is None else float(self.t_start),
+            "t_last": math.nan if self.t_last is None else float(self.t_last),
+        }
         return d
 
     def load_state_dict(self, d: dict) -> None:
@@ -486,6 +540,7 @@ def _field_properties(cls: type, fields: dict[str, tuple[str, str]]) -> None:
     """Properties ``name`` and ``name_err`` (its standard error) on ``cls`` for each of
     ``fields`` (name -> (units, description))."""
     for name, (units, long) in fields.items():
+
         def get(self, _n=name):
             return self._result(_n, False)
 

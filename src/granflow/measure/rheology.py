@@ -79,7 +79,7 @@ from ..state import State
 from ..triggers import Periodic
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "9de428e611e22aeb"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "539f62ab56b05e48"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",
@@ -148,11 +148,16 @@ def _geometry(sim: Simulation) -> dict[str, Any]:
     st = sim.state
     r = float(np.mean(st.radius))
     return {
-        "kind": b.kind, "lx": float(b.lx), "ly": float(b.ly), "periodic": bool(b.periodic_y),
+        "kind": b.kind,
+        "lx": float(b.lx),
+        "ly": float(b.ly),
+        "periodic": bool(b.periodic_y),
         "U": float(b.shear_velocity) if b.periodic_y else 0.0,
         "rate": float(b.shear_velocity) / float(b.ly) if b.periodic_y else 0.0,
         "walls": [(w.y, w.side, w.velocity) for w in b.walls],
-        "radius": r, "d": 2 * r, "rho_p": float(np.mean(st.mass)) / (math.pi * r * r),
+        "radius": r,
+        "d": 2 * r,
+        "rho_p": float(np.mean(st.mass)) / (math.pi * r * r),
         "gravity": tuple(st.gravity),
     }
 
@@ -234,8 +239,13 @@ class ShearProfile:
 
     wants_log = True
 
-    def __init__(self, strip_width: float = 1.0, sample_interval: float = 0.1,
-                 extent: tuple[float, float] | None = None, max_blocks: int = 16) -> None:
+    def __init__(
+        self,
+        strip_width: float = 1.0,
+        sample_interval: float = 0.1,
+        extent: tuple[float, float] | None = None,
+        max_blocks: int = 16,
+    ) -> None:
         if not strip_width > 0:
             raise ValueError(f"strip_width = {strip_width}: must be > 0")
         self.strip_width = float(strip_width)
@@ -271,8 +281,12 @@ class ShearProfile:
         g = self._geo
         assert g is not None
         nw = len(g["walls"])
-        return {"coll": np.zeros((g["ns"], 4)), "diss": np.zeros(g["ns"]),
-                "ncoll": np.zeros(g["ns"]), "wall": np.zeros((max(nw, 1), 5))}
+        return {
+            "coll": np.zeros((g["ns"], 4)),
+            "diss": np.zeros(g["ns"]),
+            "ncoll": np.zeros(g["ns"]),
+            "wall": np.zeros((max(nw, 1), 5)),
+        }
 
     def consume(self, sim: Simulation, records: np.ndarray) -> None:
         g = self._geo
@@ -280,11 +294,25 @@ class ShearProfile:
             raise RuntimeError("ShearProfile: attach it to a simulation first")
         r = records
         # sigma_ab += r_b P_a, row-major: xx, xy, yx, yy (COLL_LAYOUT)
-        q = np.column_stack([r[:, L.L_RX] * r[:, L.L_PX], r[:, L.L_RY] * r[:, L.L_PX],
-                             r[:, L.L_RX] * r[:, L.L_PY], r[:, L.L_RY] * r[:, L.L_PY]])
+        q = np.column_stack(
+            [
+                r[:, L.L_RX] * r[:, L.L_PX],
+                r[:, L.L_RY] * r[:, L.L_PX],
+                r[:, L.L_RX] * r[:, L.L_PY],
+                r[:, L.L_RY] * r[:, L.L_PY],
+            ]
+        )
         p = self._pending
-        _deposit(r[:, L.L_YI].copy(), r[:, L.L_YJ].copy(), q, g["edges"][0], g["w"], g["ns"],
-                 g["period"], p["coll"])
+        _deposit(
+            r[:, L.L_YI].copy(),
+            r[:, L.L_YJ].copy(),
+            q,
+            g["edges"][0],
+            g["w"],
+            g["ns"],
+            g["period"],
+            p["coll"],
+        )
         wall = r[:, L.L_J] < 0
         yc = np.where(wall, r[:, L.L_YJ], 0.5 * (r[:, L.L_YI] + r[:, L.L_YJ]))
         extra = np.column_stack([r[:, L.L_DE], np.ones(len(r))])
@@ -296,8 +324,9 @@ class ShearProfile:
             rw = r[wall]
             widx = (-1 - rw[:, L.L_J]).astype(np.int64)
             uw = np.array([w[2] for w in g["walls"]])[widx]
-            vals = np.column_stack([rw[:, L.L_PX], rw[:, L.L_PY], uw * rw[:, L.L_PX],
-                                    rw[:, L.L_DE], np.ones(len(rw))])
+            vals = np.column_stack(
+                [rw[:, L.L_PX], rw[:, L.L_PY], uw * rw[:, L.L_PX], rw[:, L.L_DE], np.ones(len(rw))]
+            )
             np.add.at(p["wall"], widx, vals)
 
     def fire(self, sim: Simulation) -> None:
@@ -317,12 +346,27 @@ class ShearProfile:
         vx = vel[ok, 0]
         vy = vel[ok, 1]
         w = st.spin[ok]
-        cols = np.column_stack([np.ones_like(mm), mm, mm * vx, mm * vy, mm * vx * vx,
-                                mm * vy * vy, mm * vx * vy, mm * w, st.inertia[ok] * w * w])
+        cols = np.column_stack(
+            [
+                np.ones_like(mm),
+                mm,
+                mm * vx,
+                mm * vy,
+                mm * vx * vx,
+                mm * vy * vy,
+                mm * vx * vy,
+                mm * w,
+                st.inertia[ok] * w * w,
+            ]
+        )
         kin = np.zeros((g["ns"], cols.shape[1]))
         np.add.at(kin, k, cols)
-        area = _strip_area(g["edges"], pos[:, 1] if not g["period"] else np.mod(pos[:, 1],
-                           g["period"]), st.radius, g["period"] or None)
+        area = _strip_area(
+            g["edges"],
+            pos[:, 1] if not g["period"] else np.mod(pos[:, 1], g["period"]),
+            st.radius,
+            g["period"] or None,
+        )
         t = st.time
         self._blocks.add(kin=kin, area=area, ns=1.0, dt=t - self._t_last, **self._pending)
         self._blocks.tick()
@@ -352,8 +396,10 @@ class ShearProfile:
         for k, z in pending.items():
             v = np.array(d[f"pending_{k}"], dtype=float)
             if v.shape != z.shape:
-                raise ValueError(f"ShearProfile.load_state_dict: pending_{k} has shape "
-                                 f"{v.shape}, this profile {z.shape} (other strips or walls?)")
+                raise ValueError(
+                    f"ShearProfile.load_state_dict: pending_{k} has shape "
+                    f"{v.shape}, this profile {z.shape} (other strips or walls?)"
+                )
             pending[k] = v
         self._blocks.load_state_dict(d, "blocks_")
         self._pending = pending
@@ -424,32 +470,37 @@ class ShearProfile:
             "nu": lambda s: s["area"] / (self._strip_area_total() * s["ns"]),
             "u": lambda s: _div(s["kin"][:, 2], s["kin"][:, 1]),
             "v": lambda s: _div(s["kin"][:, 3], s["kin"][:, 1]),
-            "T": lambda s: _div(s["kin"][:, 4] + s["kin"][:, 5], s["kin"][:, 1])
-            - _div(s["kin"][:, 2], s["kin"][:, 1]) ** 2 - _div(s["kin"][:, 3], s["kin"][:, 1]) ** 2,
+            "T": lambda s: (
+                _div(s["kin"][:, 4] + s["kin"][:, 5], s["kin"][:, 1])
+                - _div(s["kin"][:, 2], s["kin"][:, 1]) ** 2
+                - _div(s["kin"][:, 3], s["kin"][:, 1]) ** 2
+            ),
             "spin": lambda s: _div(s["kin"][:, 7], s["kin"][:, 1]),
             "stress": lambda s: self._kinetic(s) + self._collisional(s),
             "kinetic": self._kinetic,
             "collisional": self._collisional,
             "tau": lambda s: -(self._kinetic(s) + self._collisional(s))[:, 0, 1],
             "pyy": lambda s: (self._kinetic(s) + self._collisional(s))[:, 1, 1],
-            "diss": lambda s: s["diss"] / (self._strip_area_total() * s["dt"]
-                                           * self._geo["rho_p"]),
+            "diss": lambda s: s["diss"] / (self._strip_area_total() * s["dt"] * self._geo["rho_p"]),
             "diss_total": lambda s: np.sum(s["diss"]) / s["dt"],
             "rate": lambda s: s["ncoll"] / s["dt"],
-            "wall_impulse": lambda s: s["wall"][:, :2] / (self._geo["lx"] * s["dt"]
-                                                          * self._geo["rho_p"]),
+            "wall_impulse": lambda s: (
+                s["wall"][:, :2] / (self._geo["lx"] * s["dt"] * self._geo["rho_p"])
+            ),
             "wall_work": lambda s: s["wall"][:, 2] / s["dt"],
             "wall_rate": lambda s: s["wall"][:, 4] / s["dt"],
             "tau_mean": lambda s: np.mean(-(self._kinetic(s) + self._collisional(s))[:, 0, 1]),
             "tau_dev": lambda s: _dev(-(self._kinetic(s) + self._collisional(s))[:, 0, 1]),
             "pyy_dev": lambda s: _dev((self._kinetic(s) + self._collisional(s))[:, 1, 1]),
-            "wall_sum": lambda s: s["wall"][:, :2].sum(axis=0) / (self._geo["lx"] * s["dt"]
-                                                                  * self._geo["rho_p"]),
-            "wall_vs_tau": lambda s: (s["wall"][:, 0] / (self._geo["lx"] * s["dt"]
-                                                         * self._geo["rho_p"])
-                                      * -np.array([w[1] for w in self._geo["walls"]])
-                                      - np.mean(-(self._kinetic(s)
-                                                  + self._collisional(s))[:, 0, 1])),
+            "wall_sum": lambda s: (
+                s["wall"][:, :2].sum(axis=0) / (self._geo["lx"] * s["dt"] * self._geo["rho_p"])
+            ),
+            "wall_vs_tau": lambda s: (
+                s["wall"][:, 0]
+                / (self._geo["lx"] * s["dt"] * self._geo["rho_p"])
+                * -np.array([w[1] for w in self._geo["walls"]])
+                - np.mean(-(self._kinetic(s) + self._collisional(s))[:, 0, 1])
+            ),
             "pyy_mean": lambda s: np.mean((self._kinetic(s) + self._collisional(s))[:, 1, 1]),
         }
         return self._jk(name, fns[name])
@@ -462,13 +513,16 @@ class ShearProfile:
     u = property(lambda self: self._p("u"), doc="Mean x velocity per strip (particle-weighted).")
     u_error = property(lambda self: self._p("u", 1))
     v = property(lambda self: self._p("v"), doc="Mean y velocity per strip.")
-    temperature = property(lambda self: self._p("T"),
-                           doc="T = <u'^2> + <v'^2> per strip (gR), about the strip mean.")
+    temperature = property(
+        lambda self: self._p("T"), doc="T = <u'^2> + <v'^2> per strip (gR), about the strip mean."
+    )
     temperature_error = property(lambda self: self._p("T", 1))
     spin = property(lambda self: self._p("spin"), doc="Mean spin per strip.")
-    stress = property(lambda self: self._p("stress"),
-                      doc="Stress tensor sigma_ab per strip, (strips, 2, 2), rho_p g R "
-                      "(flux of a-momentum through surfaces of constant b).")
+    stress = property(
+        lambda self: self._p("stress"),
+        doc="Stress tensor sigma_ab per strip, (strips, 2, 2), rho_p g R "
+        "(flux of a-momentum through surfaces of constant b).",
+    )
     stress_error = property(lambda self: self._p("stress", 1))
     kinetic_stress = property(lambda self: self._p("kinetic"))
     collisional_stress = property(lambda self: self._p("collisional"))
@@ -476,20 +530,25 @@ class ShearProfile:
     shear_stress_error = property(lambda self: self._p("tau", 1))
     normal_stress = property(lambda self: self._p("pyy"), doc="sigma_yy per strip.")
     normal_stress_error = property(lambda self: self._p("pyy", 1))
-    dissipation = property(lambda self: self._p("diss"),
-                           doc="Energy dissipated per unit area and time, per strip "
-                           "(rho_p g^{3/2} R^{1/2}).")
-    dissipation_rate = property(lambda self: self._p("diss_total"),
-                                doc="Energy dissipated per unit time in the whole cell.")
+    dissipation = property(
+        lambda self: self._p("diss"),
+        doc="Energy dissipated per unit area and time, per strip (rho_p g^{3/2} R^{1/2}).",
+    )
+    dissipation_rate = property(
+        lambda self: self._p("diss_total"), doc="Energy dissipated per unit time in the whole cell."
+    )
     dissipation_rate_error = property(lambda self: self._p("diss_total", 1))
     collision_rate = property(lambda self: self._p("rate"), doc="Collisions per time per strip.")
     wall_impulse_rate = property(
         lambda self: self._p("wall_impulse"),
         doc="Each wall's impulse on the particles per unit time and wall length, (walls, 2), "
-        "rho_p g R.")
+        "rho_p g R.",
+    )
     wall_impulse_rate_error = property(lambda self: self._p("wall_impulse", 1))
-    wall_work_rate = property(lambda self: self._p("wall_work"),
-                              doc="Work done by each wall per unit time (U_w P_x rate).")
+    wall_work_rate = property(
+        lambda self: self._p("wall_work"),
+        doc="Work done by each wall per unit time (U_w P_x rate).",
+    )
     wall_work_rate_error = property(lambda self: self._p("wall_work", 1))
 
     @property
@@ -510,14 +569,18 @@ class ShearProfile:
         v, e = self._value("tau_dev")
         return _ro(v), _ro(e)
 
-    def deviation(self, component: str = "xy", part: str = "total"
-                  ) -> tuple[np.ndarray, np.ndarray]:
+    def deviation(
+        self, component: str = "xy", part: str = "total"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``sigma_ab(y) - <sigma_ab>`` over the strips for ``component`` ``"xx"``, ``"xy"``,
         ``"yx"`` or ``"yy"`` of the ``"total"``, ``"kinetic"`` or ``"collisional"``
         stress, with jackknife errors."""
         a, b = ("xy".index(component[0]), "xy".index(component[1]))
-        fn = {"total": lambda s: self._kinetic(s) + self._collisional(s),
-              "kinetic": self._kinetic, "collisional": self._collisional}[part]
+        fn = {
+            "total": lambda s: self._kinetic(s) + self._collisional(s),
+            "kinetic": self._kinetic,
+            "collisional": self._collisional,
+        }[part]
         v, e = self._jk(("dev", component, part), lambda s: _dev(fn(s)[:, a, b]))
         return _ro(v), _ro(e)
 
@@ -559,19 +622,24 @@ class ShearProfile:
         def est(s):
             pyy = np.mean((self._kinetic(s) + self._collisional(s))[:, 1, 1])
             m0 = s["kin"][:, 1]
-            t = (_div(s["kin"][:, 4] + s["kin"][:, 5], m0) - _div(s["kin"][:, 2], m0) ** 2
-                 - _div(s["kin"][:, 3], m0) ** 2)
+            t = (
+                _div(s["kin"][:, 4] + s["kin"][:, 5], m0)
+                - _div(s["kin"][:, 2], m0) ** 2
+                - _div(s["kin"][:, 3], m0) ** 2
+            )
             with np.errstate(invalid="ignore", divide="ignore"):
                 return pyy / t
 
         c, ce = self._jk("chi", est)
-        return (np.asarray(self.nu), np.asarray(self.nu_error), np.asarray(c), np.asarray(ce),
-                mask)
+        return (np.asarray(self.nu), np.asarray(self.nu_error), np.asarray(c), np.asarray(ce), mask)
 
     def summary(self) -> dict[str, Any]:
         tau, tau_e = self.mean_shear_stress
-        return {"shear_stress": tau, "shear_stress_error": tau_e,
-                "wall_impulse_rate": self.wall_impulse_rate.tolist()}
+        return {
+            "shear_stress": tau,
+            "shear_stress_error": tau_e,
+            "wall_impulse_rate": self.wall_impulse_rate.tolist(),
+        }
 
 
 def _dev(x):
@@ -661,8 +729,10 @@ class SimpleShear:
     def attach(self, sim: Simulation) -> None:
         g = _geometry(sim)
         if not (g["periodic"] and g["kind"] == "shear"):
-            raise ValueError(f"SimpleShear needs a Lees-Edwards cell (kind 'shear'), got "
-                             f"{g['kind']!r}; use ShearProfile for walls")
+            raise ValueError(
+                f"SimpleShear needs a Lees-Edwards cell (kind 'shear'), got "
+                f"{g['kind']!r}; use ShearProfile for walls"
+            )
         g["area"] = g["lx"] * g["ly"]
         g["n"] = sim.state.n
         g["nu"] = float(np.sum(math.pi * sim.state.radius**2)) / g["area"]
@@ -676,9 +746,14 @@ class SimpleShear:
     def consume(self, sim: Simulation, r: np.ndarray) -> None:
         r = r[r[:, L.L_J] >= 0]
         p = self._pending
-        p["coll"] = p["coll"] + np.array([
-            np.sum(r[:, L.L_RX] * r[:, L.L_PX]), np.sum(r[:, L.L_RY] * r[:, L.L_PX]),
-            np.sum(r[:, L.L_RX] * r[:, L.L_PY]), np.sum(r[:, L.L_RY] * r[:, L.L_PY])])
+        p["coll"] = p["coll"] + np.array(
+            [
+                np.sum(r[:, L.L_RX] * r[:, L.L_PX]),
+                np.sum(r[:, L.L_RY] * r[:, L.L_PX]),
+                np.sum(r[:, L.L_RX] * r[:, L.L_PY]),
+                np.sum(r[:, L.L_RY] * r[:, L.L_PY]),
+            ]
+        )
         p["diss"] += float(np.sum(r[:, L.L_DE]))
         p["ncoll"] += len(r)
 
@@ -693,9 +768,15 @@ class SimpleShear:
         c[:, 0] -= g["rate"] * (pos[:, 1] - g["ly"] / 2)
         c -= (m[:, None] * c).sum(axis=0) / m.sum()
         k = np.einsum("k,ka,kb->ab", m, c, c).ravel()
-        self._blocks.add(kin=k, m=m.sum(), spin=np.sum(m * st.spin),
-                         rot=np.sum(st.inertia * st.spin**2), ns=1.0,
-                         dt=st.time - self._t_last, **self._pending)
+        self._blocks.add(
+            kin=k,
+            m=m.sum(),
+            spin=np.sum(m * st.spin),
+            rot=np.sum(st.inertia * st.spin**2),
+            ns=1.0,
+            dt=st.time - self._t_last,
+            **self._pending,
+        )
         self._blocks.tick()
         self._t_last = st.time
         self._pending = {"coll": np.zeros(4), "diss": 0.0, "ncoll": 0.0}
@@ -709,9 +790,15 @@ class SimpleShear:
             raise RuntimeError("SimpleShear.state_dict: not attached")
         p = self._pending
         d = self._blocks.state_dict("blocks_")
-        d.update({"pending_coll": np.array(p["coll"], dtype=float),
-                  "pending_diss": float(p["diss"]), "pending_ncoll": float(p["ncoll"]),
-                  "t_last": float(self._t_last), "coll_layout": COLL_LAYOUT})
+        d.update(
+            {
+                "pending_coll": np.array(p["coll"], dtype=float),
+                "pending_diss": float(p["diss"]),
+                "pending_ncoll": float(p["ncoll"]),
+                "t_last": float(self._t_last),
+                "coll_layout": COLL_LAYOUT,
+            }
+        )
         return d
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
@@ -721,11 +808,15 @@ class SimpleShear:
         d = _collisional_sums(d)
         coll = np.array(d["pending_coll"], dtype=float)
         if coll.shape != (4,):
-            raise ValueError(f"SimpleShear.load_state_dict: pending_coll has shape "
-                             f"{coll.shape}, expected (4,)")
+            raise ValueError(
+                f"SimpleShear.load_state_dict: pending_coll has shape {coll.shape}, expected (4,)"
+            )
         self._blocks.load_state_dict(d, "blocks_")
-        self._pending = {"coll": coll, "diss": float(d["pending_diss"]),
-                         "ncoll": float(d["pending_ncoll"])}
+        self._pending = {
+            "coll": coll,
+            "diss": float(d["pending_diss"]),
+            "ncoll": float(d["pending_ncoll"]),
+        }
         self._t_last = float(d["t_last"])
         self._cache.clear()
 
@@ -759,32 +850,49 @@ class SimpleShear:
         chi, chi_e = jk(lambda s: self._stress(s)[1, 1] / temp(s))
         work, work_e = jk(lambda s: -self._stress(s)[0, 1] * rho * rate * a)
         diss, diss_e = jk(lambda s: s["diss"] / s["dt"])
-        ratio, ratio_e = jk(lambda s: -self._stress(s)[0, 1] * rho * rate * a
-                            / (s["diss"] / s["dt"]))
+        ratio, ratio_e = jk(
+            lambda s: -self._stress(s)[0, 1] * rho * rate * a / (s["diss"] / s["dt"])
+        )
         spin, spin_e = jk(lambda s: s["spin"] / s["m"])
         tot: dict[str, Any] = {k: sum(b[k] for b in blocks) for k in blocks[0]}
         res = ShearResult(
-            solid_fraction=g["nu"], shear_rate=rate, restitution=g["e"], n_particles=g["n"],
-            duration=float(tot["dt"]), n_samples=int(tot["ns"]),
-            stress=stress, stress_err=stress_e,
+            solid_fraction=g["nu"],
+            shear_rate=rate,
+            restitution=g["e"],
+            n_particles=g["n"],
+            duration=float(tot["dt"]),
+            n_samples=int(tot["ns"]),
+            stress=stress,
+            stress_err=stress_e,
             kinetic_stress=(tot["kin"] / (rho * a * tot["ns"])).reshape(2, 2),
             collisional_stress=(tot["coll"] / (rho * a * tot["dt"])).reshape(2, 2),
-            shear_stress=float(tau), shear_stress_err=float(tau_e),
-            normal_stress=float(pyy), normal_stress_err=float(pyy_e),
-            pressure=float(pr), pressure_err=float(pr_e),
-            friction=float(mu), friction_err=float(mu_e),
-            temperature=float(t), temperature_err=float(t_e),
+            shear_stress=float(tau),
+            shear_stress_err=float(tau_e),
+            normal_stress=float(pyy),
+            normal_stress_err=float(pyy_e),
+            pressure=float(pr),
+            pressure_err=float(pr_e),
+            friction=float(mu),
+            friction_err=float(mu_e),
+            temperature=float(t),
+            temperature_err=float(t_e),
             velocity_variance=np.array([tot["kin"][0], tot["kin"][3]]) / tot["m"],
-            bagnold=stress / bag, bagnold_err=stress_e / bag,
+            bagnold=stress / bag,
+            bagnold_err=stress_e / bag,
             scaled_temperature=float(t) / (d * rate) ** 2,
             scaled_temperature_err=float(t_e) / (d * rate) ** 2,
-            chi=float(chi), chi_err=float(chi_e),
-            mean_spin=float(spin), mean_spin_err=float(spin_e),
+            chi=float(chi),
+            chi_err=float(chi_e),
+            mean_spin=float(spin),
+            mean_spin_err=float(spin_e),
             rotational_temperature=float(tot["rot"] / tot["m"]),
             collision_rate=float(tot["ncoll"] / tot["dt"]),
-            shear_work_rate=float(work), shear_work_rate_err=float(work_e),
-            dissipation_rate=float(diss), dissipation_rate_err=float(diss_e),
-            energy_ratio=float(ratio), energy_ratio_err=float(ratio_e),
+            shear_work_rate=float(work),
+            shear_work_rate_err=float(work_e),
+            dissipation_rate=float(diss),
+            dissipation_rate_err=float(diss_e),
+            energy_ratio=float(ratio),
+            energy_ratio_err=float(ratio_e),
         )
         self._cache["result"] = res
         return res
@@ -935,15 +1043,26 @@ class EnergyBalance:
         pos = st.positions
         v = st.velocities
         cx = v[:, 0] - g["rate"] * (pos[:, 1] - g["ly"] / 2)
-        return float(0.5 * np.sum(st.mass * (cx**2 + v[:, 1] ** 2))
-                     + 0.5 * np.sum(st.inertia * st.spin**2))
+        return float(
+            0.5 * np.sum(st.mass * (cx**2 + v[:, 1] ** 2)) + 0.5 * np.sum(st.inertia * st.spin**2)
+        )
 
     def consume(self, sim: Simulation, records: np.ndarray) -> None:
         r = records
         if self._le:
             g = self._geo
-            _le_records(np.ascontiguousarray(r), self._tl, self._y, self._cx, self._cy,
-                        sim.state.mass, g["rate"], g["ly"], g["U"], self._acc)
+            _le_records(
+                np.ascontiguousarray(r),
+                self._tl,
+                self._y,
+                self._cx,
+                self._cy,
+                sim.state.mass,
+                g["rate"],
+                g["ly"],
+                g["U"],
+                self._acc,
+            )
             return
         self._diss += float(np.sum(r[:, L.L_DE]))
         wall = r[:, L.L_J] < 0
@@ -960,7 +1079,8 @@ class EnergyBalance:
         reconstructed flights follow their disks."""
         if self._le:
             self._tl, self._y, self._cx, self._cy = (
-                a[order] for a in (self._tl, self._y, self._cx, self._cy))
+                a[order] for a in (self._tl, self._y, self._cx, self._cy)
+            )
 
     def state_dict(self) -> dict[str, Any]:
         """The reference energies at attachment, the sums so far and, for Lees-Edwards,
@@ -968,13 +1088,25 @@ class EnergyBalance:
         (``acc``)."""
         if self._sim is None:
             raise RuntimeError("EnergyBalance.state_dict: not attached")
-        d: dict[str, Any] = {"t0": float(self._t0), "k0": float(self._k0),
-                             "v0": float(self._v0), "wall_work": float(self._wall_work),
-                             "diss": float(self._diss), "lees_edwards": bool(self._le)}
+        d: dict[str, Any] = {
+            "t0": float(self._t0),
+            "k0": float(self._k0),
+            "v0": float(self._v0),
+            "wall_work": float(self._wall_work),
+            "diss": float(self._diss),
+            "lees_edwards": bool(self._le),
+        }
         if self._le:
-            d.update({"tl": self._tl.copy(), "y": self._y.copy(), "cx": self._cx.copy(),
-                      "cy": self._cy.copy(), "acc": self._acc.copy(),
-                      "kc0": float(self._kc0)})
+            d.update(
+                {
+                    "tl": self._tl.copy(),
+                    "y": self._y.copy(),
+                    "cx": self._cx.copy(),
+                    "cy": self._cy.copy(),
+                    "acc": self._acc.copy(),
+                    "kc0": float(self._kc0),
+                }
+            )
         return d
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
@@ -982,18 +1114,26 @@ class EnergyBalance:
         if self._sim is None:
             raise RuntimeError("EnergyBalance.load_state_dict: attach it first")
         if bool(d["lees_edwards"]) != self._le:
-            raise ValueError("EnergyBalance.load_state_dict: the saved balance is of another "
-                             "geometry (Lees-Edwards or not)")
+            raise ValueError(
+                "EnergyBalance.load_state_dict: the saved balance is of another "
+                "geometry (Lees-Edwards or not)"
+            )
         if self._le:
             n = self._sim.state.n
             arrs = {k: np.array(d[k], dtype=float) for k in ("tl", "y", "cx", "cy", "acc")}
             for k, a in arrs.items():
                 want = (6,) if k == "acc" else (n,)
                 if a.shape != want:
-                    raise ValueError(f"EnergyBalance.load_state_dict: {k} has shape "
-                                     f"{a.shape}, expected {want}")
+                    raise ValueError(
+                        f"EnergyBalance.load_state_dict: {k} has shape {a.shape}, expected {want}"
+                    )
             self._tl, self._y, self._cx, self._cy, self._acc = (
-                arrs["tl"], arrs["y"], arrs["cx"], arrs["cy"], arrs["acc"])
+                arrs["tl"],
+                arrs["y"],
+                arrs["cx"],
+                arrs["cy"],
+                arrs["acc"],
+            )
             self._kc0 = float(d["kc0"])
         self._t0 = float(d["t0"])
         self._k0 = float(d["k0"])
@@ -1012,8 +1152,9 @@ class EnergyBalance:
         if not self._le:
             res = abs(dk + dv - (self._wall_work - self._diss))
             scale = abs(dk) + abs(dv) + abs(self._wall_work) + abs(self._diss)
-            return EnergyTerms(st.time, dk, dv, self._wall_work, self._diss, residual=res,
-                               scale=scale or 1.0)
+            return EnergyTerms(
+                st.time, dk, dv, self._wall_work, self._diss, residual=res, scale=scale or 1.0
+            )
         g = self._geo
         acc = self._acc.copy()
         tl, y, cx, cy = self._tl.copy(), self._y.copy(), self._cx.copy(), self._cy.copy()
@@ -1034,13 +1175,27 @@ class EnergyBalance:
         r_lab = abs(dk - (acc[1] + acc[2] - diss))
         r_pec = abs(dkc - (shear - diss))
         scale = abs(dk) + abs(acc[1]) + abs(acc[2]) + abs(dkc) + abs(shear) + abs(diss)
-        return EnergyTerms(t, dk, dv, 0.0, diss, image_work=float(acc[2]),
-                           crossing_jumps=float(acc[1]), peculiar_change=dkc,
-                           shear_work=float(shear), kinetic_integral=float(acc[0]),
-                           collisional_term=float(acc[3]), velocity_mismatch=mismatch,
-                           residual=max(r_lab, r_pec), scale=scale or 1.0,
-                           extra={"residual_lab": r_lab, "residual_peculiar": r_pec,
-                                  "height_mismatch": float(acc[5])})
+        return EnergyTerms(
+            t,
+            dk,
+            dv,
+            0.0,
+            diss,
+            image_work=float(acc[2]),
+            crossing_jumps=float(acc[1]),
+            peculiar_change=dkc,
+            shear_work=float(shear),
+            kinetic_integral=float(acc[0]),
+            collisional_term=float(acc[3]),
+            velocity_mismatch=mismatch,
+            residual=max(r_lab, r_pec),
+            scale=scale or 1.0,
+            extra={
+                "residual_lab": r_lab,
+                "residual_peculiar": r_pec,
+                "height_mismatch": float(acc[5]),
+            },
+        )
 
 
 # --------------------------------------------------------------------------- drivers
@@ -1051,9 +1206,13 @@ def _sample_interval(sim: Simulation, per_particle: float = 0.5) -> float:
     return per_particle * sim.state.n * t / c
 
 
-def run_simple_shear(config: Config, transient: int = 20_000, collisions: int = 100_000,
-                     sample_interval: float | None = None,
-                     observers: Iterable[Any] = ()) -> ShearResult:
+def run_simple_shear(
+    config: Config,
+    transient: int = 20_000,
+    collisions: int = 100_000,
+    sample_interval: float | None = None,
+    observers: Iterable[Any] = (),
+) -> ShearResult:
     """Simulate ``config`` (kind ``"shear"``) from :func:`shear_state`: ``transient``
     collisions, then ``collisions`` more averaged by :class:`SimpleShear` (and any extra
     ``observers``, attached after the transient). Returns the :class:`ShearResult`."""
@@ -1069,8 +1228,12 @@ def run_simple_shear(config: Config, transient: int = 20_000, collisions: int = 
     return obs.result()
 
 
-def shear_sweep(solid_fractions: Sequence[float], base: Config | None = None,
-                transient: int = 20_000, collisions: int = 100_000) -> list[ShearResult]:
+def shear_sweep(
+    solid_fractions: Sequence[float],
+    base: Config | None = None,
+    transient: int = 20_000,
+    collisions: int = 100_000,
+) -> list[ShearResult]:
     """:func:`run_simple_shear` at each solid fraction (the Bagnold-scaled rheology as a
     function of nu). ``base`` defaults to 100 disks, shear rate 1, the paper's eps_p 0.6,
     Type A (b = 0)."""
@@ -1083,9 +1246,14 @@ def shear_sweep(solid_fractions: Sequence[float], base: Config | None = None,
     return out
 
 
-def run_couette(config: Config, transient: int = 20_000, collisions: int = 100_000,
-                strip_width: float = 1.0, sample_interval: float | None = None,
-                observers: Iterable[Any] = ()) -> ShearProfile:
+def run_couette(
+    config: Config,
+    transient: int = 20_000,
+    collisions: int = 100_000,
+    strip_width: float = 1.0,
+    sample_interval: float | None = None,
+    observers: Iterable[Any] = (),
+) -> ShearProfile:
     """Simulate a wall-bounded Couette config: ``transient`` collisions, then
     ``collisions`` more averaged by a :class:`ShearProfile` (returned)."""
     if config.system.kind != "couette":
@@ -1117,9 +1285,11 @@ class ChiPoints:
         return len(self.nu)
 
 
-def chi_points(results: Iterable[ShearResult | ShearProfile],
-               wall_distance: float | None = None,
-               labels: Iterable[str] | None = None) -> ChiPoints:
+def chi_points(
+    results: Iterable[ShearResult | ShearProfile],
+    wall_distance: float | None = None,
+    labels: Iterable[str] | None = None,
+) -> ChiPoints:
     """Collect chi(nu) points: one per simple-shear :class:`ShearResult` (the cell is
     homogeneous), one per strip of a Couette :class:`ShearProfile` farther than
     ``wall_distance`` (default 2 diameters) from the walls (``sigma_yy`` there is the gap
@@ -1150,37 +1320,59 @@ def chi_points(results: Iterable[ShearResult | ShearProfile],
     return ChiPoints(nu_, nue_, chi_, chie_, np.asarray(src)[o], np.asarray(lab)[o])
 
 
-def simple_shear_config(solid_fraction: float, shear_rate: float = 1.0,
-                        restitution: float = 0.6, n_side: int = 10, seed: int = 1) -> Config:
+def simple_shear_config(
+    solid_fraction: float,
+    shear_rate: float = 1.0,
+    restitution: float = 0.6,
+    n_side: int = 10,
+    seed: int = 1,
+) -> Config:
     """A Lees-Edwards cell of ``n_side**2`` disks at ``solid_fraction``, the paper's
     particles (eps_p, Type A b = 0, inertia factor 1/2), no gravity (as
     ``examples/shear/nu05.toml``)."""
-    return Config(seed=seed,
-                  system={"kind": "shear", "solid_fraction": float(solid_fraction),
-                          "shear_rate": float(shear_rate)},
-                  initial={"rows": n_side, "columns": n_side, "flow_velocity": 0.0},
-                  collisions={"restitution": restitution, "tangential_restitution": 0.0})
+    return Config(
+        seed=seed,
+        system={
+            "kind": "shear",
+            "solid_fraction": float(solid_fraction),
+            "shear_rate": float(shear_rate),
+        },
+        initial={"rows": n_side, "columns": n_side, "flow_velocity": 0.0},
+        collisions={"restitution": restitution, "tangential_restitution": 0.0},
+    )
 
 
-def couette_config(closure: str = "A", wall_speed: float = 10.0, length: float = 20.0,
-                   height: float = 20.0, rows: int = 8, columns: int = 8,
-                   restitution: float = 0.6, wall_restitution: float = 0.8,
-                   seed: int = 1) -> Config:
+def couette_config(
+    closure: str = "A",
+    wall_speed: float = 10.0,
+    length: float = 20.0,
+    height: float = 20.0,
+    rows: int = 8,
+    columns: int = 8,
+    restitution: float = 0.6,
+    wall_restitution: float = 0.8,
+    seed: int = 1,
+) -> Config:
     """A wall-bounded Couette cell with the paper's eps_p, eps_w and a Type ``closure``
     wall on both sides, walls at -U/2 and +U/2 (as ``examples/couette/typeA.toml``)."""
     wall = {"closure": closure, "restitution": wall_restitution}
-    return Config(seed=seed,
-                  system={"kind": "couette", "length": length, "height": height,
-                          "wall_speed": wall_speed},
-                  initial={"rows": rows, "columns": columns, "flow_velocity": 0.0},
-                  collisions={"restitution": restitution, "tangential_restitution": 0.0},
-                  walls={"bottom": wall, "top": dict(wall)})
+    return Config(
+        seed=seed,
+        system={"kind": "couette", "length": length, "height": height, "wall_speed": wall_speed},
+        initial={"rows": rows, "columns": columns, "flow_velocity": 0.0},
+        collisions={"restitution": restitution, "tangential_restitution": 0.0},
+        walls={"bottom": wall, "top": dict(wall)},
+    )
 
 
-def fig4_chi_points(shear_solid_fractions: Sequence[float] = (0.2, 0.3, 0.4, 0.5, 0.6),
-                    couette: Sequence[Config] | None = None, transient: int = 30_000,
-                    collisions: int = 150_000, restitution: float = 0.6,
-                    seed: int = 1) -> ChiPoints:
+def fig4_chi_points(
+    shear_solid_fractions: Sequence[float] = (0.2, 0.3, 0.4, 0.5, 0.6),
+    couette: Sequence[Config] | None = None,
+    transient: int = 30_000,
+    collisions: int = 150_000,
+    restitution: float = 0.6,
+    seed: int = 1,
+) -> ChiPoints:
     """chi(nu) from simple-shear and Couette runs for the paper's Fig. 4 (which mixes chute
     and Couette data), with errors.
 
@@ -1193,8 +1385,11 @@ def fig4_chi_points(shear_solid_fractions: Sequence[float] = (0.2, 0.3, 0.4, 0.5
     runs: list[ShearResult | ShearProfile] = []
     labels: list[str] = []
     for nu in shear_solid_fractions:
-        runs.append(run_simple_shear(simple_shear_config(nu, restitution=restitution,
-                                                         seed=seed), transient, collisions))
+        runs.append(
+            run_simple_shear(
+                simple_shear_config(nu, restitution=restitution, seed=seed), transient, collisions
+            )
+        )
         labels.append(f"shear nu={nu:g}")
     if couette is None:
         couette = [couette_config(c, restitution=restitution, seed=seed) for c in "AB"]

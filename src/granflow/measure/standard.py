@@ -69,10 +69,15 @@ from .steady import FlowSeries, SteadyState, _put_series_row
 from .stress import STRESS_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 
-_COMPILED_DEPS = "687f62a4d7f21f0f"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "41046b0d57660851"  # numba cache key: tests/cache_keys.py
 
-__all__ = ["StandardMeasurement", "StandardSampler", "attach_standard", "DATASET_FIELDS",
-           "phase_progress"]
+__all__ = [
+    "StandardMeasurement",
+    "StandardSampler",
+    "attach_standard",
+    "DATASET_FIELDS",
+    "phase_progress",
+]
 
 #: ``measure.sample_interval = "auto"``: one sample per ``max(this, N)`` collisions. With
 #: 40 disks (the paper's case) the error bars of nu, u and T are the same at one sample per
@@ -91,22 +96,57 @@ AUTO_PROBE_COLLISIONS = 1000
 AUTO_PROBE_TIME = 1.0
 
 #: the summary's keys about the transient (``until_steady``), in their order
-TRANSIENT_KEYS = ("transient_detected", "transient_end_time", "averaging_start_time",
-                  "transient_collisions", "transient_time")
+TRANSIENT_KEYS = (
+    "transient_detected",
+    "transient_end_time",
+    "averaging_start_time",
+    "transient_collisions",
+    "transient_time",
+)
 
 #: every variable of profiles.nc: name -> (units, long_name); each also has ``<name>_err``
 DATASET_FIELDS: dict[str, tuple[str, str]] = {
     **PROFILE_FIELDS,
     **{k: v for k, v in STRESS_FIELDS.items() if k != "overburden"},
-    "P_balance": ("rho_p g R", "momentum-balance prediction of sigma_yy: -g_y times the "
-                  "mass above, distributed as the stress kernel distributes it"),
+    "P_balance": (
+        "rho_p g R",
+        "momentum-balance prediction of sigma_yy: -g_y times the "
+        "mass above, distributed as the stress kernel distributes it",
+    ),
 }
 
 
 @njit(cache=True)
-def _sample_all(t, pos, vel, tref, spin, radius, mass, inertia, wrap, lx, ly_eff, gx, gy,
-                y0, w, periodic, do_series, row, do_prof, n_p, pacc, psc, wall_lo, wall_hi,
-                do_stress, n_s, sacc, kernel):
+def _sample_all(
+    t,
+    pos,
+    vel,
+    tref,
+    spin,
+    radius,
+    mass,
+    inertia,
+    wrap,
+    lx,
+    ly_eff,
+    gx,
+    gy,
+    y0,
+    w,
+    periodic,
+    do_series,
+    row,
+    do_prof,
+    n_p,
+    pacc,
+    psc,
+    wall_lo,
+    wall_hi,
+    do_stress,
+    n_s,
+    sacc,
+    kernel,
+):
     """One pass over the disks for a :class:`StandardSampler` sample: the series row, the
     profile sums (as :func:`granflow.measure.profiles._sample`) and the kinetic stress sums
     (as :func:`granflow.measure.stress._sample_kinetic`) on the same strips. Returns the
@@ -183,8 +223,7 @@ class StandardSampler:
 
     wants_log = True
 
-    def __init__(self, series: FlowSeries, profile: DepthProfile,
-                 stress: StressProfile) -> None:
+    def __init__(self, series: FlowSeries, profile: DepthProfile, stress: StressProfile) -> None:
         self.series = series
         self.profile = profile
         self.stress = stress
@@ -215,10 +254,35 @@ class StandardSampler:
         g = pr.grid
         row = ser._data[ser._n] if do_series else self._scratch
         cx, cy, ke = _sample_all(
-            t, st.pos, st.vel, st.tref, st.spin, st.radius, st.mass, st.inertia, st.wrap,
-            float(lx), ly_eff, gx, gy, g.y0, g.width, g.periodic, do_series, row,
-            do_prof, pr._acc.shape[-1], pr._acc.current, pr._sc.current, pr.walls[0],
-            pr.walls[1], do_stress, sp._acc.shape[-1], sp._acc.current, sp._kcode)
+            t,
+            st.pos,
+            st.vel,
+            st.tref,
+            st.spin,
+            st.radius,
+            st.mass,
+            st.inertia,
+            st.wrap,
+            float(lx),
+            ly_eff,
+            gx,
+            gy,
+            g.y0,
+            g.width,
+            g.periodic,
+            do_series,
+            row,
+            do_prof,
+            pr._acc.shape[-1],
+            pr._acc.current,
+            pr._sc.current,
+            pr.walls[0],
+            pr.walls[1],
+            do_stress,
+            sp._acc.shape[-1],
+            sp._acc.current,
+            sp._kcode,
+        )
         if do_series:
             ser._n += 1
         if do_prof:
@@ -231,15 +295,21 @@ class StandardSampler:
 
     def state_dict(self) -> dict:
         d = {}
-        for pre, obj in (("series_", self.series), ("profile_", self.profile),
-                         ("stress_", self.stress)):
+        for pre, obj in (
+            ("series_", self.series),
+            ("profile_", self.profile),
+            ("stress_", self.stress),
+        ):
             d.update({pre + k: v for k, v in obj.state_dict().items()})
         return d
 
     def load_state_dict(self, d: dict) -> None:
-        for pre, obj in (("series_", self.series), ("profile_", self.profile),
-                         ("stress_", self.stress)):
-            obj.load_state_dict({k[len(pre):]: v for k, v in d.items() if k.startswith(pre)})
+        for pre, obj in (
+            ("series_", self.series),
+            ("profile_", self.profile),
+            ("stress_", self.stress),
+        ):
+            obj.load_state_dict({k[len(pre) :]: v for k, v in d.items() if k.startswith(pre)})
 
 
 def attach_standard(sim, config=None) -> StandardMeasurement:
@@ -257,19 +327,20 @@ class StandardMeasurement:
         mc = self.config.measure
         #: the sampling interval (sqrt(R/g)); with ``sample_interval = "auto"`` it is
         #: ``None`` until a short probe run has measured the collision rate
-        self.interval: float | None = (None if mc.sample_interval == "auto"
-                                       else float(mc.sample_interval))
+        self.interval: float | None = (
+            None if mc.sample_interval == "auto" else float(mc.sample_interval)
+        )
         self.series = FlowSeries()
         self.profile = DepthProfile.for_simulation(sim, mc.strip_width)
-        self.stress = StressProfile.for_simulation(sim, self.interval or 1.0, mc.strip_width,
-                                                   mc.stress_kernel)
+        self.stress = StressProfile.for_simulation(
+            sim, self.interval or 1.0, mc.strip_width, mc.stress_kernel
+        )
         if mc.until_steady:  # nothing but the series until the transient is over
             self.profile.sleep()
             self.stress.sleep()
         # no trigger (never fires) until the interval is known
         trig = Periodic(self.interval) if self.interval is not None else None
-        self.sampler = sim.attach(StandardSampler(self.series, self.profile, self.stress),
-                                  trig)
+        self.sampler = sim.attach(StandardSampler(self.series, self.profile, self.stress), trig)
         self.detector = SteadyState(tolerance=mc.steady_tolerance)
         self.phase = "new"
         self._plan: dict[str, Any] = {}
@@ -289,8 +360,8 @@ class StandardMeasurement:
         mc = self.config.measure
         avg_c, avg_t = self._targets()
         if avg_c is None and avg_t is None:
-            raise ValueError("measure: give run.collisions, run.time or "
-                             "measure.average_collisions")
+            raise ValueError("measure: give run.collisions, run.time or measure.average_collisions")
+
         # the progress of the phase, for people (and the runner's hook: its checkpoints
         # and signals), in every phase: the probe's too
         def wrap(p: Progress) -> None:
@@ -315,9 +386,13 @@ class StandardMeasurement:
                     fr.append((p.time - ts) / (end_t - ts))
                 f0 = float(self._plan.get("frac0", 0.0))
                 frac = f0 + (1.0 - f0) * (min(1.0, max(fr)) if fr else p.fraction)
-            progress(dataclasses.replace(p, fraction=float(min(1.0, max(0.0, frac))),
-                                         **phase_progress(self.phase, self._plan,
-                                                          p.collisions, p.time)))
+            progress(
+                dataclasses.replace(
+                    p,
+                    fraction=float(min(1.0, max(0.0, frac))),
+                    **phase_progress(self.phase, self._plan, p.collisions, p.time),
+                )
+            )
 
         if self.phase == "new":
             c0, t0 = sim.collisions, sim.state.time
@@ -351,13 +426,17 @@ class StandardMeasurement:
                 if max_t is None and max_c is None:
                     assert avg_t is not None  # a run with no collision target has a time
                     max_t = 10 * avg_t
-                self._plan.update(max_c=None if max_c is None else c0 + max_c,
-                                  max_t=None if max_t is None else t0 + max_t)
+                self._plan.update(
+                    max_c=None if max_c is None else c0 + max_c,
+                    max_t=None if max_t is None else t0 + max_t,
+                )
                 self.phase = "transient"
                 self._schedule_check()
             else:
-                self._plan.update(end_c=None if avg_c is None else c0 + avg_c,
-                                  end_t=None if avg_t is None else t0 + avg_t)
+                self._plan.update(
+                    end_c=None if avg_c is None else c0 + avg_c,
+                    end_t=None if avg_t is None else t0 + avg_t,
+                )
                 self.phase = "averaging"
                 self.series.mark("averaging")
 
@@ -370,28 +449,41 @@ class StandardMeasurement:
             # to be averaged: a slow acceleration hides in the noise of a short one
             seen_c = sim.collisions - self._plan["c0"]
             seen_t = sim.state.time - self._plan["t0"]
-            enough = ((avg_c is not None and seen_c >= avg_c // 2)
-                      or (avg_t is not None and seen_t >= 0.5 * avg_t))
+            enough = (avg_c is not None and seen_c >= avg_c // 2) or (
+                avg_t is not None and seen_t >= 0.5 * avg_t
+            )
             over = enough and self.detector.transient_over
             mc_, mt_ = self._plan["max_c"], self._plan["max_t"]
-            capped = ((mc_ is not None and sim.collisions >= mc_)
-                      or (mt_ is not None and sim.state.time >= mt_))
+            capped = (mc_ is not None and sim.collisions >= mc_) or (
+                mt_ is not None and sim.state.time >= mt_
+            )
             if over or capped:
-                self.transient = dict(zip(TRANSIENT_KEYS, (
-                    bool(over),
-                    self.detector.truncation_time if over else math.nan,
-                    sim.state.time,
-                    sim.collisions - self._plan["c0"],
-                    sim.state.time - self._plan["t0"]), strict=True))
+                self.transient = dict(
+                    zip(
+                        TRANSIENT_KEYS,
+                        (
+                            bool(over),
+                            self.detector.truncation_time if over else math.nan,
+                            sim.state.time,
+                            sim.collisions - self._plan["c0"],
+                            sim.state.time - self._plan["t0"],
+                        ),
+                        strict=True,
+                    )
+                )
                 if mc.sample_interval == "auto":  # the rate of the flow as it is now
-                    self._set_interval(self._auto_interval(self._plan["last_c"],
-                                                           self._plan["last_t"]))
+                    self._set_interval(
+                        self._auto_interval(self._plan["last_c"], self._plan["last_t"])
+                    )
                 self.profile.reset_at_next_sample()
                 self.stress.reset_at_next_sample()
                 self.series.mark("averaging")
-                self._plan.update(avg_c0=sim.collisions, avg_t0=sim.state.time,
-                                  end_c=None if avg_c is None else sim.collisions + avg_c,
-                                  end_t=None if avg_t is None else sim.state.time + avg_t)
+                self._plan.update(
+                    avg_c0=sim.collisions,
+                    avg_t0=sim.state.time,
+                    end_c=None if avg_c is None else sim.collisions + avg_c,
+                    end_t=None if avg_t is None else sim.state.time + avg_t,
+                )
                 self.phase = "averaging"
             else:
                 self._schedule_check()
@@ -401,8 +493,10 @@ class StandardMeasurement:
             # counted from when sampling began: the averaging's start, or the end of the
             # auto interval's probe if that came later (a probe of a free fall can take
             # most of a short run's time)
-            t0 = max(self._plan.get("avg_t0", self._plan["t0"]),
-                     self._plan.get("interval_phase", -math.inf))
+            t0 = max(
+                self._plan.get("avg_t0", self._plan["t0"]),
+                self._plan.get("interval_phase", -math.inf),
+            )
             assert self.interval is not None  # set by the probe, or given
             t_min = t0 + 4 * self.interval
             if sim.state.time < t_min:
@@ -419,7 +513,8 @@ class StandardMeasurement:
                         f"collisions (11 x the {avg_c:,d} asked for) advanced the time "
                         f"only {sim.state.time - t0:.4g} of {t_min - t0:.4g}: the flow is "
                         "jammed, or the sample interval is too long for the averaging "
-                        "collisions (measure.average_collisions / run.collisions)")
+                        "collisions (measure.average_collisions / run.collisions)"
+                    )
             self.phase = "done"
         return self
 
@@ -489,8 +584,12 @@ class StandardMeasurement:
         ke = s.column("ke", start) + s.column("ke_rot", start)
         c2 = s.column("c2", start)
         rms = float(np.sqrt(np.mean(c2))) if len(c2) else 0.0
-        return det.compute(s.column("time", start), {"u": s.column("u", start), "ke": ke},
-                           truncate=truncate, scales={"u": rms})
+        return det.compute(
+            s.column("time", start),
+            {"u": s.column("u", start), "ke": ke},
+            truncate=truncate,
+            scales={"u": rms},
+        )
 
     def _pressure(self) -> tuple[np.ndarray, np.ndarray, str]:
         """P and its error: the overburden with gravity normal to the wall, else the
@@ -498,8 +597,11 @@ class StandardMeasurement:
         k = self._n()
         if self.profile.gravity[1] != 0.0:
             return self._pad(self.profile.P, k), self._pad(self.profile.P_err, k), "overburden"
-        return self._pad(self.stress.sigma_yy, k), self._pad(self.stress.sigma_yy_err, k), \
-            "sigma_yy"
+        return (
+            self._pad(self.stress.sigma_yy, k),
+            self._pad(self.stress.sigma_yy_err, k),
+            "sigma_yy",
+        )
 
     def _n(self) -> int:
         return max(self.profile.n_strips, self.stress.n_strips)
@@ -552,9 +654,11 @@ class StandardMeasurement:
         # averaging window
         s["averaging_time"] = sp.duration
         s["averaging_samples"] = sp.n_samples
-        s["averaging_collisions"] = (sim.collisions - self._plan["avg_c0"]
-                                     if "avg_c0" in self._plan else
-                                     sim.collisions - self._plan.get("c0", 0))
+        s["averaging_collisions"] = (
+            sim.collisions - self._plan["avg_c0"]
+            if "avg_c0" in self._plan
+            else sim.collisions - self._plan.get("c0", 0)
+        )
         s.update(self.transient)
         # steady state
         det = self.steady_state()
@@ -591,8 +695,9 @@ class StandardMeasurement:
         s["y_max_solid_fraction"] = float(y[int(np.nanargmax(nu))])
         nd = max(1, int(round(2.0 / w)))  # nu averaged over one diameter
         if len(nu) >= nd:
-            s["max_solid_fraction_diameter"] = float(np.max(np.convolve(nu, np.ones(nd) / nd,
-                                                                        "valid")))
+            s["max_solid_fraction_diameter"] = float(
+                np.max(np.convolve(nu, np.ones(nd) / nd, "valid"))
+            )
         # stress, walls, energy
         sc = sp.scalars()
         s.update(sc)
@@ -603,8 +708,9 @@ class StandardMeasurement:
             s["wall_tangential_impulse_rate_expected"] = -g[0] * m_tot / lx
         s["collision_rate"] = sc["pair_collision_rate"] + sc["wall_collision_rate_total"]
         s["collisions_per_particle_time"] = s["collision_rate"] / n
-        s["energy_balance_residual"] = (sc["energy_input_rate"] - sc["dissipation_rate"]
-                                        - sc["kinetic_energy_rate"])
+        s["energy_balance_residual"] = (
+            sc["energy_input_rate"] - sc["dissipation_rate"] - sc["kinetic_energy_rate"]
+        )
         s["P_source"] = self._pressure()[2]
         s["stress_kernel"] = sp.kernel
         return s
@@ -615,38 +721,46 @@ class StandardMeasurement:
 
         prof = self.profiles()
         y = prof.pop("y")
-        ds = xr.Dataset(coords={"y": ("y", y, {"units": "R", "long_name":
-                                              "strip centre, height above the floor"})})
+        ds = xr.Dataset(
+            coords={
+                "y": ("y", y, {"units": "R", "long_name": "strip centre, height above the floor"})
+            }
+        )
         for name, (units, long) in DATASET_FIELDS.items():
             if name not in prof:
                 continue
             ds[name] = ("y", prof[name], {"units": units, "long_name": long})
-            ds[name + "_err"] = ("y", prof[name + "_err"],
-                                 {"units": units, "long_name": f"standard error of {name}"})
+            ds[name + "_err"] = (
+                "y",
+                prof[name + "_err"],
+                {"units": units, "long_name": f"standard error of {name}"},
+            )
         if self._pressure()[2] == "sigma_yy":
             ds["P"].attrs["long_name"] = "pressure: the measured sigma_yy (no overburden)"
         e = self.profile.grid.edges(len(y))
         ds["y_lower"] = ("y", e[:-1], {"units": "R", "long_name": "strip bottom"})
         ds["y_upper"] = ("y", e[1:], {"units": "R", "long_name": "strip top"})
         summ = self.summary()
-        ds.attrs.update({
-            "title": "granflow depth profiles",
-            "source": "granflow (Campbell & Brennen 1985 chute flows)",
-            "config": self.config.to_toml(),
-            "summary": json.dumps(jsonable(summ)),
-            "strip_width": float(self.profile.grid.width),
-            "sample_interval": float(self.interval or math.nan),
-            "n_samples": int(self.profile.n_samples),
-            "averaging_time": float(self.stress.duration),
-            "steady_state": summ["steady_state"],
-            "stress_kernel": self.stress.kernel,
-            "weighting": "means weighted by each disk's area (mass) fraction in the strip; "
-                         "n counts centres",
-            "errors": "block averaging, Flyvbjerg & Petersen (1989), level chosen by "
-                      "Jonsson (2018); delta method for ratios",
-            "units": "lengths R, velocities sqrt(gR), times sqrt(R/g), stress rho_p g R, "
-                     "rho_p = m/(pi R^2)",
-        })
+        ds.attrs.update(
+            {
+                "title": "granflow depth profiles",
+                "source": "granflow (Campbell & Brennen 1985 chute flows)",
+                "config": self.config.to_toml(),
+                "summary": json.dumps(jsonable(summ)),
+                "strip_width": float(self.profile.grid.width),
+                "sample_interval": float(self.interval or math.nan),
+                "n_samples": int(self.profile.n_samples),
+                "averaging_time": float(self.stress.duration),
+                "steady_state": summ["steady_state"],
+                "stress_kernel": self.stress.kernel,
+                "weighting": "means weighted by each disk's area (mass) fraction in the strip; "
+                "n counts centres",
+                "errors": "block averaging, Flyvbjerg & Petersen (1989), level chosen by "
+                "Jonsson (2018); delta method for ratios",
+                "units": "lengths R, velocities sqrt(gR), times sqrt(R/g), stress rho_p g R, "
+                "rho_p = m/(pi R^2)",
+            }
+        )
         return ds
 
     def series_table(self, max_rows: int = 4096) -> dict[str, np.ndarray]:
@@ -708,12 +822,12 @@ class StandardMeasurement:
         # keys of summary.json and of profiles.nc's summary, which must come out the same
         self.transient = {k: tr.pop(k) for k in TRANSIENT_KEYS if k in tr} | tr
         if "interval" in self._plan:  # the interval an auto run chose (and its phase)
-            self._apply_interval(float(self._plan["interval"]),
-                                 float(self._plan["interval_phase"]))
+            self._apply_interval(float(self._plan["interval"]), float(self._plan["interval_phase"]))
 
 
-def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
-                   time: float) -> dict[str, Any]:
+def phase_progress(
+    phase: str, plan: dict[str, Any], collisions: int, time: float
+) -> dict[str, Any]:
     """Where a :class:`StandardMeasurement` is, for people: ``phase``, ``phase_fraction`` (the
     share of the phase done; None in the transient, which lasts until the flow is steady)
     and ``detail``, e.g. ``"transient: 2.2 M collisions, t = 812, not yet steady (next
@@ -728,9 +842,12 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
     if phase == "probe":
         end = int(plan.get("probe_c", c0)) - c0
         done = collisions - c0
-        return {"phase": "probe", "phase_fraction": min(1.0, done / end) if end > 0 else None,
-                "detail": f"probe: {count_text(done)} collisions, measuring the collision "
-                          "rate for the sample interval"}
+        return {
+            "phase": "probe",
+            "phase_fraction": min(1.0, done / end) if end > 0 else None,
+            "detail": f"probe: {count_text(done)} collisions, measuring the collision "
+            "rate for the sample interval",
+        }
     if phase == "transient":
         done = collisions - c0
         extra = []
@@ -740,9 +857,12 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
             extra.append(f"gives up at {count_text(int(plan['max_c']) - c0)}")
         elif plan.get("max_t") is not None:
             extra.append(f"gives up at t = {float(plan['max_t']):.4g}")
-        return {"phase": "transient", "phase_fraction": None,
-                "detail": f"transient: {count_text(done)} collisions, t = {time:.4g}, not "
-                          "yet steady" + (f" ({', '.join(extra)})" if extra else "")}
+        return {
+            "phase": "transient",
+            "phase_fraction": None,
+            "detail": f"transient: {count_text(done)} collisions, t = {time:.4g}, not "
+            "yet steady" + (f" ({', '.join(extra)})" if extra else ""),
+        }
     if phase in ("averaging", "done"):
         cs = int(plan.get("avg_c0", c0))
         ts = float(plan.get("avg_t0", t0))
@@ -756,6 +876,9 @@ def phase_progress(phase: str, plan: dict[str, Any], collisions: int,
             goal.append(f"t = {float(end_t) - ts:.4g}")
         f = min(1.0, max(0.0, max(fr))) if fr else None
         pct = f"{100 * f:.1f}% of " if f is not None else ""
-        return {"phase": "averaging", "phase_fraction": f,
-                "detail": f"averaging: {pct}{' / '.join(goal) or 'the window'}"}
+        return {
+            "phase": "averaging",
+            "phase_fraction": f,
+            "detail": f"averaging: {pct}{' / '.join(goal) or 'the window'}",
+        }
     return {"phase": phase, "phase_fraction": None, "detail": phase}

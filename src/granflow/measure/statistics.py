@@ -97,8 +97,9 @@ def excess_kurtosis(x) -> float:
 
 
 # --------------------------------------------------------------------------- blocking
-def jackknife(blocks: Sequence[dict[str, np.ndarray]],
-              estimator: Callable[[dict[str, np.ndarray]], Any]) -> tuple[Any, Any]:
+def jackknife(
+    blocks: Sequence[dict[str, np.ndarray]], estimator: Callable[[dict[str, np.ndarray]], Any]
+) -> tuple[Any, Any]:
     """Estimate and block-jackknife standard error of ``estimator(sums)``, where ``sums``
     is a dict of additive block sums (every block has the same keys).
 
@@ -110,15 +111,23 @@ def jackknife(blocks: Sequence[dict[str, np.ndarray]],
     if not blocks:
         raise NotComputedError("no data")
     keys = blocks[0].keys()
-    total: dict[str, Any] = {k: sum(np.asarray(b[k], dtype=np.float64) for b in blocks)
-                             for k in keys}
+    total: dict[str, Any] = {
+        k: sum(np.asarray(b[k], dtype=np.float64) for b in blocks) for k in keys
+    }
     value = np.asarray(estimator(total), dtype=float)
     nb = len(blocks)
     if nb < 2:
         return value, np.full_like(value, np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
-        loo = np.array([np.asarray(estimator({k: total[k] - np.asarray(b[k], dtype=float)
-                                              for k in keys}), dtype=float) for b in blocks])
+        loo = np.array(
+            [
+                np.asarray(
+                    estimator({k: total[k] - np.asarray(b[k], dtype=float) for k in keys}),
+                    dtype=float,
+                )
+                for b in blocks
+            ]
+        )
         err = np.sqrt((nb - 1) / nb * np.sum((loo - loo.mean(axis=0)) ** 2, axis=0))
     return value, err
 
@@ -184,10 +193,12 @@ class Blocks:
         blocks stacked into one array ``closed_<key>`` of shape ``(blocks, *shape)`` (with
         ``closedhas_<key>``, which blocks have that key, when some do not) and the open
         block's sums as ``open_<key>``. Only reads."""
-        d: dict[str, Any] = {f"{prefix}max_blocks": int(self.max_blocks),
-                             f"{prefix}per_block": int(self.per_block),
-                             f"{prefix}units": int(self.units),
-                             f"{prefix}nclosed": len(self.closed)}
+        d: dict[str, Any] = {
+            f"{prefix}max_blocks": int(self.max_blocks),
+            f"{prefix}per_block": int(self.per_block),
+            f"{prefix}units": int(self.units),
+            f"{prefix}nclosed": len(self.closed),
+        }
         keys = sorted(set().union(*(b.keys() for b in self.closed))) if self.closed else []
         for k in keys:
             has = np.array([k in b for b in self.closed])
@@ -196,8 +207,11 @@ class Blocks:
                 raise ValueError(f"Blocks.state_dict: the blocks' {k!r} sums differ in shape")
             ref = vals[0]
             d[f"{prefix}closed_{k}"] = np.stack(
-                [np.asarray(b[k], dtype=float) if k in b else np.zeros_like(ref)
-                 for b in self.closed])
+                [
+                    np.asarray(b[k], dtype=float) if k in b else np.zeros_like(ref)
+                    for b in self.closed
+                ]
+            )
             if not has.all():
                 d[f"{prefix}closedhas_{k}"] = has
         for k, v in self.open.items():
@@ -215,18 +229,20 @@ class Blocks:
         for key, v in d.items():
             if not key.startswith(pc):
                 continue
-            k = key[len(pc):]
+            k = key[len(pc) :]
             a = np.asarray(v, dtype=float)
             if a.shape[:1] != (n,):
-                raise ValueError(f"Blocks.load_state_dict: {key!r} holds {a.shape[:1]} "
-                                 f"blocks, expected {n}")
+                raise ValueError(
+                    f"Blocks.load_state_dict: {key!r} holds {a.shape[:1]} blocks, expected {n}"
+                )
             has = np.asarray(d.get(ph + k, np.ones(n, dtype=bool)), dtype=bool)
             for i in range(n):
                 if has[i]:
                     closed[i][k] = np.array(a[i])
         self.closed = closed
-        self.open = {key[len(po):]: np.array(v, dtype=float) for key, v in d.items()
-                     if key.startswith(po)}
+        self.open = {
+            key[len(po) :]: np.array(v, dtype=float) for key, v in d.items() if key.startswith(po)
+        }
 
 
 def _ro(a) -> np.ndarray:
@@ -324,13 +340,23 @@ class CollisionStatistics:
 
     wants_log = True
 
-    def __init__(self, strips: int | Sequence[float] | None = None,
-                 sample_interval: float | None = 0.1, include: str = "pairs",
-                 angle_bins: int = 36, gn_bins: int = 50, gt_bins: int = 50,
-                 velocity_bins: int = 50, gn_range: float | None = None,
-                 gt_range: float | None = None, max_blocks: int = 16,
-                 max_records: int = 20_000_000, mean_flow: Any = "auto",
-                 box: tuple[float, float] | None = None, periodic_y: bool = False) -> None:
+    def __init__(
+        self,
+        strips: int | Sequence[float] | None = None,
+        sample_interval: float | None = 0.1,
+        include: str = "pairs",
+        angle_bins: int = 36,
+        gn_bins: int = 50,
+        gt_bins: int = 50,
+        velocity_bins: int = 50,
+        gn_range: float | None = None,
+        gt_range: float | None = None,
+        max_blocks: int = 16,
+        max_records: int = 20_000_000,
+        mean_flow: Any = "auto",
+        box: tuple[float, float] | None = None,
+        periodic_y: bool = False,
+    ) -> None:
         if include not in ("pairs", "walls", "all"):
             raise ValueError(f"include = {include!r}: use 'pairs', 'walls' or 'all'")
         self.strips = strips
@@ -347,7 +373,8 @@ class CollisionStatistics:
             raise ValueError("mean_flow: 'auto', None or a callable u(y)")
         self.mean_flow = mean_flow
         self._flow: Callable[[np.ndarray], np.ndarray] | None = (
-            mean_flow if callable(mean_flow) else None)
+            mean_flow if callable(mean_flow) else None
+        )
         self.sample_interval = sample_interval
         if sample_interval is not None:
             from ..triggers import Periodic
@@ -451,16 +478,19 @@ class CollisionStatistics:
     # -- internals ---------------------------------------------------------------------
     def _records(self) -> np.ndarray:
         if self._nrec == 0:
-            raise NotComputedError("no collision records yet: attach to a run or call "
-                                   "compute(records)")
+            raise NotComputedError(
+                "no collision records yet: attach to a run or call compute(records)"
+            )
         if len(self._rec) > 1:
             self._rec = [np.concatenate(self._rec)]
         return self._rec[0]
 
     def _samples(self) -> np.ndarray:
         if self._nsamples == 0 or self._nsmp == 0:
-            raise NotComputedError("no velocity samples yet: attach to a run with a "
-                                   "sample_interval or call sample(positions, velocities)")
+            raise NotComputedError(
+                "no velocity samples yet: attach to a run with a "
+                "sample_interval or call sample(positions, velocities)"
+            )
         if len(self._smp) > 1:
             self._smp = [np.concatenate(self._smp)]
         return self._smp[0]
@@ -470,8 +500,9 @@ class CollisionStatistics:
         nb = max(1, min(2 * self.max_blocks, n))
         return np.minimum((np.arange(n) * nb) // max(n, 1), nb - 1), nb
 
-    def _hist_blocks(self, col: int, edges: np.ndarray,
-                     transform=None) -> tuple[np.ndarray, np.ndarray]:
+    def _hist_blocks(
+        self, col: int, edges: np.ndarray, transform=None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per-region pdf over ``edges`` of record column ``col`` with jackknife errors."""
         rec = self._records()
         reg = self._need_regions()
@@ -610,12 +641,14 @@ class CollisionStatistics:
     @property
     def gn_edges(self) -> np.ndarray:
         """Bin edges of the impact normal velocity ``g_n``."""
+
         def make():
             top = self.gn_range
             if top is None:
                 g = self._records()[:, 2].astype(float)
                 top = 5.0 * float(np.sqrt(np.mean(g * g))) or 1.0
             return np.linspace(0.0, top, self.gn_bins + 1)
+
         return _ro(self._cached("gn_edges", make))
 
     @property
@@ -645,12 +678,14 @@ class CollisionStatistics:
     @property
     def gt_edges(self) -> np.ndarray:
         """Bin edges of the tangential slip ``g_t``."""
+
         def make():
             top = self.gt_range
             if top is None:
                 g = self._records()[:, 3].astype(float)
                 top = 5.0 * float(np.sqrt(np.mean(g * g))) or 1.0
             return np.linspace(-top, top, self.gt_bins + 1)
+
         return _ro(self._cached("gt_edges", make))
 
     @property
@@ -665,10 +700,12 @@ class CollisionStatistics:
     @property
     def gt_moments(self) -> np.ndarray:
         """``(<g_t>, <g_t^2>)`` per region, shape ``(regions, 2)``."""
+
         def make():
             a, ae = self._record_moments(3, lambda g: g)
             b, be = self._record_moments(3, lambda g: g * g)
             return np.column_stack([a, b]), np.column_stack([ae, be])
+
         return _ro(self._cached("gtm", make)[0])
 
     # -- results: velocities ---------------------------------------------------------
@@ -764,8 +801,9 @@ class CollisionStatistics:
 
         def est(s):
             with np.errstate(invalid="ignore", divide="ignore"):
-                return np.stack([s["u"] / (s["n"][:, None] * w), s["v"] / (s["n"][:, None] * w)],
-                                axis=-1)
+                return np.stack(
+                    [s["u"] / (s["n"][:, None] * w), s["v"] / (s["n"][:, None] * w)], axis=-1
+                )
 
         return jackknife(blocks, est)
 
@@ -801,20 +839,27 @@ class CollisionStatistics:
         rec = self._rec[0] if self._rec else np.zeros((0, 4), dtype=np.float32)
         smp = self._smp[0] if self._smp else np.zeros((0, 4))
         nan = math.nan
-        return {"records": rec, "nrec": int(self._nrec), "samples": smp,
-                "nsmp": int(self._nsmp), "nsamples": int(self._nsamples),
-                "t0": nan if self._t0 is None else float(self._t0),
-                "t1": nan if self._t1 is None else float(self._t1),
-                "truncated": bool(self.truncated),
-                "regions": -1 if self._regions is None else int(self._regions.n)}
+        return {
+            "records": rec,
+            "nrec": int(self._nrec),
+            "samples": smp,
+            "nsmp": int(self._nsmp),
+            "nsamples": int(self._nsamples),
+            "t0": nan if self._t0 is None else float(self._t0),
+            "t1": nan if self._t1 is None else float(self._t1),
+            "truncated": bool(self.truncated),
+            "regions": -1 if self._regions is None else int(self._regions.n),
+        }
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` returned (after :meth:`attach`, if attached:
         the geometry comes from the simulation)."""
         n = int(d["regions"])
         if n >= 0 and self._regions is not None and self._regions.n != n:
-            raise ValueError(f"CollisionStatistics.load_state_dict: the saved data has {n} "
-                             f"regions, this observer {self._regions.n} (other strips?)")
+            raise ValueError(
+                f"CollisionStatistics.load_state_dict: the saved data has {n} "
+                f"regions, this observer {self._regions.n} (other strips?)"
+            )
         rec = np.array(d["records"], dtype=np.float32).reshape(-1, 4)
         smp = np.array(d["samples"], dtype=float).reshape(-1, 4)
         self._rec = [rec] if len(rec) else []

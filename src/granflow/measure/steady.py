@@ -62,27 +62,26 @@ from .uncertainty import BlockAverage
 
 _COMPILED_DEPS = "df66934fdba172a2"  # numba cache key: tests/cache_keys.py
 
-__all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend",
-           "verdict_note"]
+__all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend", "verdict_note"]
 
 #: What each verdict of :class:`SteadyState` means for the averages of a run, and what a
 #: user can change; ``granflow run`` and ``granflow info`` print it beside the verdict.
 VERDICT_NOTES: dict[str, str] = {
     "steady": "no trend in the mean velocity or the kinetic energy over the averaging "
-              "window: the averages are those of a steady flow",
+    "window: the averages are those of a steady flow",
     "accelerating": "the flow was still speeding up over the averaging window, so the "
-                    "averages are of a developing flow: wait for the steady state "
-                    "(measure.until_steady = true, a larger measure.max_transient_collisions) "
-                    "or, if it never comes, the angle is above the range of steady flow for "
-                    "this floor (the paper's 40 deg runs accelerate)",
+    "averages are of a developing flow: wait for the steady state "
+    "(measure.until_steady = true, a larger measure.max_transient_collisions) "
+    "or, if it never comes, the angle is above the range of steady flow for "
+    "this floor (the paper's 40 deg runs accelerate)",
     "decelerating": "the flow was slowing down over the averaging window: it may be "
-                    "settling towards a steady state (run longer) or stopping; a bed whose "
-                    "bottom layer crystallizes into rows that span the period exactly (Type "
-                    "B at L = 10 R: five disks per row) slows and jams, a period that is not a "
-                    "whole number of diameters (L = 10.5 R) keeps it flowing; below some "
-                    "angle every flow stops (the paper's 20 deg runs decelerate)",
+    "settling towards a steady state (run longer) or stopping; a bed whose "
+    "bottom layer crystallizes into rows that span the period exactly (Type "
+    "B at L = 10 R: five disks per row) slows and jams, a period that is not a "
+    "whole number of diameters (L = 10.5 R) keeps it flowing; below some "
+    "angle every flow stops (the paper's 20 deg runs decelerate)",
     "undetermined": "too few samples, or too short a window, to judge a trend: run longer "
-                    "(run.collisions / measure.average_collisions)",
+    "(run.collisions / measure.average_collisions)",
 }
 
 
@@ -157,8 +156,15 @@ def trend(t, x, scale: float = 0.0) -> Trend:
     x = np.asarray(x, dtype=float)
     n = len(x)
     if n < 8:
-        return Trend(0.0, math.inf, float(np.mean(x)) if n else math.nan, math.inf,
-                     float(t[-1] - t[0]) if n else 0.0, float(scale), n)
+        return Trend(
+            0.0,
+            math.inf,
+            float(np.mean(x)) if n else math.nan,
+            math.inf,
+            float(t[-1] - t[0]) if n else 0.0,
+            float(scale),
+            n,
+        )
     tc = t - t.mean()
     stt = float(tc @ tc)
     b = float(tc @ (x - x.mean()) / stt) if stt > 0 else 0.0
@@ -171,8 +177,7 @@ def trend(t, x, scale: float = 0.0) -> Trend:
     scale = max(abs(float(x.mean())), float(x.std()), float(scale))
     dt = float(t[-1] - t[0]) / (n - 1)
     tau = 0.5 * (g - 1.0) * dt
-    return Trend(b, err_b, float(x.mean()), float(mean_err), float(t[-1] - t[0]), scale, n,
-                 tau)
+    return Trend(b, err_b, float(x.mean()), float(mean_err), float(t[-1] - t[0]), scale, n, tau)
 
 
 @njit(cache=True, inline="always")
@@ -229,8 +234,18 @@ class FlowSeries:
 
     def sample_state(self, st) -> None:
         if self._want(st.time):
-            _series_row(st.time, st.pos, st.vel, st.tref, st.spin, st.mass, st.inertia,
-                        st.gravity[0], st.gravity[1], self._data[self._n])
+            _series_row(
+                st.time,
+                st.pos,
+                st.vel,
+                st.tref,
+                st.spin,
+                st.mass,
+                st.inertia,
+                st.gravity[0],
+                st.gravity[1],
+                self._data[self._n],
+            )
             self._n += 1
 
     def _want(self, t: float) -> bool:
@@ -254,7 +269,7 @@ class FlowSeries:
         return self._n
 
     def column(self, name: str, start: int = 0) -> np.ndarray:
-        out = self._data[start: self._n, self.names.index(name)].copy()
+        out = self._data[start : self._n, self.names.index(name)].copy()
         out.setflags(write=False)
         return out
 
@@ -288,9 +303,15 @@ class SteadyState:
     averaging window): the trend of the whole window. :attr:`verdict` describes the
     ``primary`` series ('steady', 'accelerating', 'decelerating' or 'undetermined')."""
 
-    def __init__(self, n_sigma: float = 3.0, tolerance: float = 0.02, batch: int = 5,
-                 min_samples: int = 200, primary: str = "u",
-                 min_correlation_times: float = 10.0) -> None:
+    def __init__(
+        self,
+        n_sigma: float = 3.0,
+        tolerance: float = 0.02,
+        batch: int = 5,
+        min_samples: int = 200,
+        primary: str = "u",
+        min_correlation_times: float = 10.0,
+    ) -> None:
         self.min_correlation_times = min_correlation_times
         self.n_sigma = n_sigma
         self.tolerance = tolerance
@@ -299,8 +320,13 @@ class SteadyState:
         self.primary = primary
         self._done = False
 
-    def compute(self, t, series: dict[str, np.ndarray], truncate: bool = True,
-                scales: dict[str, float] | None = None) -> SteadyState:
+    def compute(
+        self,
+        t,
+        series: dict[str, np.ndarray],
+        truncate: bool = True,
+        scales: dict[str, float] | None = None,
+    ) -> SteadyState:
         """``scales``: per series a floor for the scale drifts are measured against (e.g.
         the rms speed for a mean velocity that is zero by symmetry)."""
         t = np.asarray(t, dtype=float)
@@ -321,8 +347,9 @@ class SteadyState:
         # follows its minimum can be a short tail whose trend is lost in its noise (a flow
         # whose <u> doubled was called steady on its last 15 %): judge the whole window
         w = d if self._mser_ok or not truncate else 0
-        self._trends = {k: trend(t[w:], np.asarray(x)[w:], scales.get(k, 0.0))
-                        for k, x in series.items()}
+        self._trends = {
+            k: trend(t[w:], np.asarray(x)[w:], scales.get(k, 0.0)) for k, x in series.items()
+        }
         self._done = True
         return self
 
@@ -385,8 +412,11 @@ class SteadyState:
 
     def as_dict(self) -> dict:
         self._need()
-        out = {"verdict": self.verdict, "truncation_time": self.truncation_time,
-               "transient_over": self.transient_over}
+        out = {
+            "verdict": self.verdict,
+            "truncation_time": self.truncation_time,
+            "transient_over": self.transient_over,
+        }
         for k, tr in self._trends.items():
             out[k] = {**tr.as_dict(), "verdict": self.verdict_of(k)}
         return out

@@ -73,13 +73,14 @@ from .profiles import _duplicate, _field_properties, _max_height, _StripResults,
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "54ab9085ce9d00c7"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "e229a1036a46cd80"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 
 # the accumulator's rows per strip: K_* kinetic sums, Q_* collisional (impulse) sums
-(K_W, K_WU, K_WV, K_WUU, K_WVV, K_WUV, K_M1, Q_XX, Q_XY, Q_YX, Q_YY, Q_D, Q_DW, Q_NP,
- Q_NW) = range(15)
+(K_W, K_WU, K_WV, K_WUU, K_WVV, K_WUV, K_M1, Q_XX, Q_XY, Q_YX, Q_YY, Q_D, Q_DW, Q_NP, Q_NW) = range(
+    15
+)
 NQ = 15
 Q_FIRST = Q_XX
 # scalars
@@ -107,8 +108,7 @@ def _add_kinetic(acc, kk, wm, u, v, m1):
 
 
 @njit(cache=True)
-def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic, kernel,
-                    acc):
+def _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, y0, w, n, periodic, kernel, acc):
     ks, das, dm1s = _strip_scratch(radius, w)
     for i in range(pos.shape[0]):
         _, y, u, v = free_flight(i, t, pos, vel, tref, gx, gy)
@@ -267,8 +267,10 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
                 if flat:  # limit dy -> 0: the disks' area fractions in the strip
                     gb_to = _F(b - y_to, r_to)
                     gb_from = _F(b - y_from, r_from)
-                    s = 0.5 * ((gb_to - ga_to) / (PI * r_to * r_to)
-                               + (gb_from - ga_from) / (PI * r_from * r_from))
+                    s = 0.5 * (
+                        (gb_to - ga_to) / (PI * r_to * r_to)
+                        + (gb_from - ga_from) / (PI * r_from * r_from)
+                    )
                 else:
                     gb_to = _G(b - y_to, r_to)
                     i_to = w - (gb_to - ga_to) / (PI * r_to * r_to)
@@ -301,24 +303,36 @@ def _consume(rec, radius, y0, w, n, periodic, kernel, wall_u, acc, scal, nwall):
 
 #: name -> (units, long_name)
 STRESS_FIELDS: dict[str, tuple[str, str]] = {}
-for _c, _d in (("xx", "normal stress along the flow"), ("xy", "shear stress on planes of "
-               "constant y (x momentum flux along y)"), ("yx", "y momentum flux along x"),
-               ("yy", "normal stress normal to the wall")):
+for _c, _d in (
+    ("xx", "normal stress along the flow"),
+    ("xy", "shear stress on planes of constant y (x momentum flux along y)"),
+    ("yx", "y momentum flux along x"),
+    ("yy", "normal stress normal to the wall"),
+):
     STRESS_FIELDS[f"sigma_{_c}"] = ("rho_p g R", _d)
     STRESS_FIELDS[f"sigma_{_c}_kin"] = ("rho_p g R", f"{_d}, kinetic part")
     STRESS_FIELDS[f"sigma_{_c}_col"] = ("rho_p g R", f"{_d}, collisional part")
-STRESS_FIELDS.update({
-    "dissipation": ("rho_p g^(3/2) R^(1/2)", "collisional energy dissipation rate per area "
-                    "(pair and wall collisions, at the contact point)"),
-    "dissipation_wall": ("rho_p g^(3/2) R^(1/2)", "dissipation rate per area in wall "
-                         "collisions"),
-    "collision_rate": ("R^-2 (g/R)^(1/2)", "pair collisions per area and time (contact "
-                       "point)"),
-    "wall_collision_rate": ("R^-2 (g/R)^(1/2)", "wall collisions per area and time"),
-    "stress_ratio": ("1", "-sigma_xy / sigma_yy (tan(alpha) in steady chute flow)"),
-    "overburden": ("rho_p g R", "-g_y times the mass above, with the stress kernel's mass "
-                   "distribution (the momentum balance's prediction of sigma_yy)"),
-})
+STRESS_FIELDS.update(
+    {
+        "dissipation": (
+            "rho_p g^(3/2) R^(1/2)",
+            "collisional energy dissipation rate per area "
+            "(pair and wall collisions, at the contact point)",
+        ),
+        "dissipation_wall": (
+            "rho_p g^(3/2) R^(1/2)",
+            "dissipation rate per area in wall collisions",
+        ),
+        "collision_rate": ("R^-2 (g/R)^(1/2)", "pair collisions per area and time (contact point)"),
+        "wall_collision_rate": ("R^-2 (g/R)^(1/2)", "wall collisions per area and time"),
+        "stress_ratio": ("1", "-sigma_xy / sigma_yy (tan(alpha) in steady chute flow)"),
+        "overburden": (
+            "rho_p g R",
+            "-g_y times the mass above, with the stress kernel's mass "
+            "distribution (the momentum balance's prediction of sigma_yy)",
+        ),
+    }
+)
 
 
 class StressProfile(_StripResults):
@@ -332,9 +346,17 @@ class StressProfile(_StripResults):
 
     wants_log = True
 
-    def __init__(self, grid: StripGrid, interval: float, gravity=(0.0, 0.0),
-                 wall_velocities=(), wall_sides=(), kernel: str = "disk",
-                 rho_p: float = 1.0 / math.pi, max_blocks: int = 256) -> None:
+    def __init__(
+        self,
+        grid: StripGrid,
+        interval: float,
+        gravity=(0.0, 0.0),
+        wall_velocities=(),
+        wall_sides=(),
+        kernel: str = "disk",
+        rho_p: float = 1.0 / math.pi,
+        max_blocks: int = 256,
+    ) -> None:
         if kernel not in ("line", "disk"):
             raise ValueError(f"stress kernel {kernel!r}: use 'line' or 'disk'")
         self.grid = grid
@@ -363,9 +385,14 @@ class StressProfile(_StripResults):
         self.t_last: float | None = None
 
     @classmethod
-    def for_simulation(cls, sim, interval: float | None = None,
-                       strip_width: float | None = None, kernel: str | None = None,
-                       max_blocks: int = 256) -> StressProfile:
+    def for_simulation(
+        cls,
+        sim,
+        interval: float | None = None,
+        strip_width: float | None = None,
+        kernel: str | None = None,
+        max_blocks: int = 256,
+    ) -> StressProfile:
         mc = sim.config.measure
         w = strip_width if strip_width is not None else mc.strip_width
         dt = interval if interval is not None else mc.sample_interval
@@ -373,9 +400,16 @@ class StressProfile(_StripResults):
         b = sim.boundary
         p = sim.config.particles
         rho = p.mass / (math.pi * p.radius**2)
-        return cls(grid_for(sim, w), dt, sim.state.gravity,
-                   [wl.velocity for wl in b.walls], [wl.side for wl in b.walls], k, rho,
-                   max_blocks)
+        return cls(
+            grid_for(sim, w),
+            dt,
+            sim.state.gravity,
+            [wl.velocity for wl in b.walls],
+            [wl.side for wl in b.walls],
+            k,
+            rho,
+            max_blocks,
+        )
 
     # -- accumulation ----------------------------------------------------------------
     def reset(self) -> None:
@@ -407,8 +441,20 @@ class StressProfile(_StripResults):
         lx, ly = st.box
         ly_eff = ly if (self.grid.periodic and math.isfinite(ly)) else 0.0
         gx, gy = self.gravity
-        return _state_scalars(st.time, st.pos, st.vel, st.tref, st.spin, st.mass, st.inertia,
-                              st.wrap, float(lx), float(ly_eff), gx, gy)
+        return _state_scalars(
+            st.time,
+            st.pos,
+            st.vel,
+            st.tref,
+            st.spin,
+            st.mass,
+            st.inertia,
+            st.wrap,
+            float(lx),
+            float(ly_eff),
+            gx,
+            gy,
+        )
 
     def _mark(self, st) -> None:
         cx, cy, ke = self._scalars_now(st)
@@ -429,8 +475,19 @@ class StressProfile(_StripResults):
         if self.grid.fixed_n is None:
             self._grow(self.grid.needed(_records_ymax(records, radius)))
         g = self.grid
-        _consume(records, radius, g.y0, g.width, self._pend.shape[1], g.periodic, self._kcode,
-                 self.wall_velocities, self._pend, self._pend_sc, self.nwall)
+        _consume(
+            records,
+            radius,
+            g.y0,
+            g.width,
+            self._pend.shape[1],
+            g.periodic,
+            self._kcode,
+            self.wall_velocities,
+            self._pend,
+            self._pend_sc,
+            self.nwall,
+        )
 
     def fire(self, sim) -> None:
         self.sample_state(sim.state)
@@ -446,9 +503,22 @@ class StressProfile(_StripResults):
         cx, cy, ke = self._scalars_now(st)
         g = self.grid
         gx, gy = self.gravity
-        _sample_kinetic(st.time, st.pos, st.vel, st.tref, st.radius, st.mass, gx, gy, g.y0,
-                        g.width, self._acc.shape[-1], g.periodic, self._kcode,
-                        self._acc.current)
+        _sample_kinetic(
+            st.time,
+            st.pos,
+            st.vel,
+            st.tref,
+            st.radius,
+            st.mass,
+            gx,
+            gy,
+            g.y0,
+            g.width,
+            self._acc.shape[-1],
+            g.periodic,
+            self._kcode,
+            self._acc.current,
+        )
         self._end(st.time, cx, cy, ke)
 
     def _begin(self, st) -> bool:
@@ -465,12 +535,16 @@ class StressProfile(_StripResults):
         if not self.active:
             return False
         if self.grid.fixed_n is None:
-            self._grow(self.grid.needed(_max_height(st.time, st.pos, st.vel, st.tref,
-                                                    self.gravity[1], st.radius)))
+            self._grow(
+                self.grid.needed(
+                    _max_height(st.time, st.pos, st.vel, st.tref, self.gravity[1], st.radius)
+                )
+            )
         return True
 
-    def _end(self, t: float, cx: float | None = None, cy: float | None = None,
-             ke: float | None = None) -> None:
+    def _end(
+        self, t: float, cx: float | None = None, cy: float | None = None, ke: float | None = None
+    ) -> None:
         """Close the interval: the kinetic sums of the state at ``t`` are in the current
         block already; add the interval's collisions and scalars (gravity's work from the
         centre-of-mass sums ``cx, cy``, the change of the kinetic energy ``ke``; both only
@@ -478,8 +552,7 @@ class StressProfile(_StripResults):
         gx, gy = self.gravity
         if cx is not None and self._last_com is not None:
             if gx != 0.0 or gy != 0.0:
-                self._pend_sc[S_GW] += (gx * (cx - self._last_com[0])
-                                        + gy * (cy - self._last_com[1]))
+                self._pend_sc[S_GW] += gx * (cx - self._last_com[0]) + gy * (cy - self._last_com[1])
             self._last_com[0] = cx
             self._last_com[1] = cy
         if ke is not None:
@@ -498,8 +571,9 @@ class StressProfile(_StripResults):
         self.t_last = t
         self._cache.clear()
 
-    def compute(self, records, positions, velocities, radius, mass,
-                time: float | None = None) -> StressProfile:
+    def compute(
+        self, records, positions, velocities, radius, mass, time: float | None = None
+    ) -> StressProfile:
         """Add one interval: its collision records and the (synchronized) state at its
         end. (Gravity's work and the kinetic-energy change are only measured when
         attached to a simulation.)"""
@@ -510,15 +584,35 @@ class StressProfile(_StripResults):
         t = 0.0 if time is None else float(time)
         if self.grid.fixed_n is None:
             self._grow(self.grid.needed(float((p[:, 1] + radius).max())))
-        self._close(t, p, v, np.full(len(p), t), radius * np.ones(len(p)),
-                    np.ascontiguousarray(mass, dtype=float) * np.ones(len(p)))
+        self._close(
+            t,
+            p,
+            v,
+            np.full(len(p), t),
+            radius * np.ones(len(p)),
+            np.ascontiguousarray(mass, dtype=float) * np.ones(len(p)),
+        )
         return self
 
     def _close(self, t, pos, vel, tref, radius, mass) -> None:
         g = self.grid
         gx, gy = self.gravity
-        _sample_kinetic(t, pos, vel, tref, radius, mass, gx, gy, g.y0, g.width,
-                        self._acc.shape[-1], g.periodic, self._kcode, self._acc.current)
+        _sample_kinetic(
+            t,
+            pos,
+            vel,
+            tref,
+            radius,
+            mass,
+            gx,
+            gy,
+            g.y0,
+            g.width,
+            self._acc.shape[-1],
+            g.periodic,
+            self._kcode,
+            self._acc.current,
+        )
         self._end(t)
 
     # -- results ---------------------------------------------------------------------
@@ -559,16 +653,19 @@ class StressProfile(_StripResults):
         def kin(a, b, ab):
             def f(S):
                 return unit * (S[..., ab, :] - S[..., a, :] * S[..., b, :] / S[..., K_W, :]) / la
+
             return f
 
         def col(q):
             def f(S):
                 return unit * S[..., q, :] / (dt * la)
+
             return f
 
         def both(fk, fc):
             def f(S):
                 return np.nan_to_num(fk(S)) + fc(S)
+
             return f
 
         def overburden(S):
@@ -577,10 +674,12 @@ class StressProfile(_StripResults):
             return -gy * unit * (above + S[..., K_M1, :] / w) / self.grid.lx
 
         fs: dict[str, Any] = {}
-        for comp, (a, b, ab), q in (("xx", (K_WU, K_WU, K_WUU), Q_XX),
-                                    ("xy", (K_WU, K_WV, K_WUV), Q_XY),
-                                    ("yx", (K_WU, K_WV, K_WUV), Q_YX),
-                                    ("yy", (K_WV, K_WV, K_WVV), Q_YY)):
+        for comp, (a, b, ab), q in (
+            ("xx", (K_WU, K_WU, K_WUU), Q_XX),
+            ("xy", (K_WU, K_WV, K_WUV), Q_XY),
+            ("yx", (K_WU, K_WV, K_WUV), Q_YX),
+            ("yy", (K_WV, K_WV, K_WVV), Q_YY),
+        ):
             fk, fc = kin(a, b, ab), col(q)
             fs[f"sigma_{comp}_kin"] = fk
             fs[f"sigma_{comp}_col"] = fc
@@ -663,6 +762,7 @@ class StressProfile(_StripResults):
                 for wi in range(self.nwall):
                     tot = tot + S[..., NS0 + NSW * wi + col]
                 return tot
+
             return f
 
         put("wall_collision_rate_total", lambda S: wall_sum(W_N)(S) / dt)
@@ -674,11 +774,15 @@ class StressProfile(_StripResults):
             o = NS0 + NSW * wi
             side = float(self.wall_sides[wi]) if len(self.wall_sides) > wi else 1.0
             pre = "wall" if wi == 0 else f"wall{wi}"
-            put(f"{pre}_normal_impulse_rate",
-                lambda S, o=o, s=side: s * S[..., o + W_PY] / (dt * lx))
+            put(
+                f"{pre}_normal_impulse_rate",
+                lambda S, o=o, s=side: s * S[..., o + W_PY] / (dt * lx),
+            )
             put(f"{pre}_tangential_impulse_rate", lambda S, o=o: S[..., o + W_PX] / (dt * lx))
-            put(f"{pre}_impulse_ratio",
-                lambda S, o=o, s=side: -S[..., o + W_PX] / (s * S[..., o + W_PY]))
+            put(
+                f"{pre}_impulse_ratio",
+                lambda S, o=o, s=side: -S[..., o + W_PX] / (s * S[..., o + W_PY]),
+            )
             put(f"{pre}_collision_rate", lambda S, o=o: S[..., o + W_N] / dt)
             put(f"{pre}_dissipation_rate", lambda S, o=o: S[..., o + W_DE] / dt)
             put(f"{pre}_power", lambda S, o=o: S[..., o + W_WORK] / dt)
@@ -687,17 +791,28 @@ class StressProfile(_StripResults):
     # -- checkpointing ---------------------------------------------------------------
     def state_dict(self) -> dict:
         nan = math.nan
-        return {**self._acc.state_dict("acc_"), **self._sc.state_dict("sc_"),
-                "pend": self._pend.copy(), "pend_sc": self._pend_sc.copy(),
-                "reset_pending": bool(self._reset_pending), "active": bool(self.active),
-                "last_com": (np.full(2, nan) if self._last_com is None
-                             else np.asarray(self._last_com, dtype=float)),
-                "com_start": (np.full(2, nan) if self._com_start is None
-                              else np.asarray(self._com_start, dtype=float)),
-                "mass_total": float(self._mass_total),
-                "last_ke": nan if self._last_ke is None else float(self._last_ke),
-                "t_start": nan if self.t_start is None else float(self.t_start),
-                "t_last": nan if self.t_last is None else float(self.t_last)}
+        return {
+            **self._acc.state_dict("acc_"),
+            **self._sc.state_dict("sc_"),
+            "pend": self._pend.copy(),
+            "pend_sc": self._pend_sc.copy(),
+            "reset_pending": bool(self._reset_pending),
+            "active": bool(self.active),
+            "last_com": (
+                np.full(2, nan)
+                if self._last_com is None
+                else np.asarray(self._last_com, dtype=float)
+            ),
+            "com_start": (
+                np.full(2, nan)
+                if self._com_start is None
+                else np.asarray(self._com_start, dtype=float)
+            ),
+            "mass_total": float(self._mass_total),
+            "last_ke": nan if self._last_ke is None else float(self._last_ke),
+            "t_start": nan if self.t_start is None else float(self.t_start),
+            "t_last": nan if self.t_last is None else float(self.t_last),
+        }
 
     def load_state_dict(self, d: dict) -> None:
         self._acc.load_state_dict(d, "acc_")

@@ -86,7 +86,7 @@ def blocking_levels(x: np.ndarray, min_blocks: int = 4):
         gs.append((d[:-1] * d[1:]).sum(axis=0) / n)
         ns.append(n)
         m = n // 2
-        x = 0.5 * (x[0:2 * m:2] + x[1:2 * m:2])
+        x = 0.5 * (x[0 : 2 * m : 2] + x[1 : 2 * m : 2])
     if not ns:
         shape = x.shape[1:]
         return np.zeros(0, dtype=int), np.zeros((0, *shape)), np.zeros((0, *shape))
@@ -98,8 +98,9 @@ def blocking_levels(x: np.ndarray, min_blocks: int = 4):
 AR1_MIN_BLOCKS = 16
 
 
-def ar1_error(n: np.ndarray, s: np.ndarray, gamma: np.ndarray,
-              min_blocks: int = AR1_MIN_BLOCKS) -> np.ndarray:
+def ar1_error(
+    n: np.ndarray, s: np.ndarray, gamma: np.ndarray, min_blocks: int = AR1_MIN_BLOCKS
+) -> np.ndarray:
     """The AR(1) floor of the standard error of the mean from the blocking levels
     ``(n, s, gamma)`` of :func:`blocking_levels`: the largest, over the levels with at
     least ``min_blocks`` blocks, of ``sqrt(s_j/(n_j - 1) (1 + rho_j)/(1 - rho_j))`` with
@@ -132,8 +133,13 @@ def ar1_error(n: np.ndarray, s: np.ndarray, gamma: np.ndarray,
     return out
 
 
-def blocking_error(x: np.ndarray, min_blocks: int = 4, quantile: float = 0.99,
-                   return_level: bool = False, ar1_floor: bool = False):
+def blocking_error(
+    x: np.ndarray,
+    min_blocks: int = 4,
+    quantile: float = 0.99,
+    return_level: bool = False,
+    ar1_floor: bool = False,
+):
     """Standard error of the mean of ``x`` along axis 0 (columns independently), from
     blocking with Jonsson's automated level choice. Constant columns get 0; fewer than
     ``min_blocks`` samples give NaN. With ``return_level`` also returns the chosen level
@@ -171,8 +177,12 @@ def blocking_error(x: np.ndarray, min_blocks: int = 4, quantile: float = 0.99,
     return err
 
 
-def delta_error(F: Callable[[np.ndarray], np.ndarray], mean: np.ndarray,
-                block_means: np.ndarray, min_blocks: int = 4) -> np.ndarray:
+def delta_error(
+    F: Callable[[np.ndarray], np.ndarray],
+    mean: np.ndarray,
+    block_means: np.ndarray,
+    min_blocks: int = 4,
+) -> np.ndarray:
     """Standard error of ``F(mean)`` where ``mean`` is the average of the samples and
     ``block_means`` (``nb`` rows, same trailing shape) the means of consecutive equal
     blocks of them: blocking of the linearized series ``dF(mean)[a_b - mean]``.
@@ -202,8 +212,9 @@ class BlockAverage:
     3.5
     """
 
-    def __init__(self, min_blocks: int = 4, quantile: float = 0.99,
-                 ar1_floor: bool = False) -> None:
+    def __init__(
+        self, min_blocks: int = 4, quantile: float = 0.99, ar1_floor: bool = False
+    ) -> None:
         self.min_blocks = min_blocks
         self.quantile = quantile
         self.ar1_floor = ar1_floor
@@ -213,8 +224,9 @@ class BlockAverage:
         x = np.asarray(x, dtype=float).ravel()
         self._x = x
         self._n, self._s, self._g = blocking_levels(x[:, None], self.min_blocks)
-        err, lev, ok = blocking_error(x[:, None], self.min_blocks, self.quantile, True,
-                                      self.ar1_floor)
+        err, lev, ok = blocking_error(
+            x[:, None], self.min_blocks, self.quantile, True, self.ar1_floor
+        )
         self._err, self._level, self._ok = float(err[0]), int(lev[0]), bool(ok[0])
         return self
 
@@ -352,11 +364,13 @@ class BlockAccumulator:
 
     # -- checkpointing ---------------------------------------------------------------
     def state_dict(self, prefix: str) -> dict:
-        return {f"{prefix}blocks": self.blocks[: self.nblocks].copy(),
-                f"{prefix}current": self.current.copy(),
-                f"{prefix}block_size": int(self.block_size),
-                f"{prefix}n_current": int(self.n_current),
-                f"{prefix}n_samples": int(self.n_samples)}
+        return {
+            f"{prefix}blocks": self.blocks[: self.nblocks].copy(),
+            f"{prefix}current": self.current.copy(),
+            f"{prefix}block_size": int(self.block_size),
+            f"{prefix}n_current": int(self.n_current),
+            f"{prefix}n_samples": int(self.n_samples),
+        }
 
     def load_state_dict(self, d: dict, prefix: str) -> None:
         cur = np.asarray(d[f"{prefix}current"], dtype=float)

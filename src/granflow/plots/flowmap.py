@@ -52,8 +52,13 @@ JAM_ERROR = "the flow jammed"
 #: a failed run whose error contains one of these was stopped by the watchdog because the
 #: flow ran away (``run.max_velocity``, a chute's bed dilated into a gas): accelerating
 RUNAWAY_ERRORS = ("accelerating, stopped", "runaway gas, stopped")
-_UNITS = {"system.angle": "deg", "system.length": "R", "system.height": "R",
-          "walls.bottom.velocity": "sqrt(gR)", "engine.v_min": "sqrt(gR)"}
+_UNITS = {
+    "system.angle": "deg",
+    "system.length": "R",
+    "system.height": "R",
+    "walls.bottom.velocity": "sqrt(gR)",
+    "engine.v_min": "sqrt(gR)",
+}
 
 
 # --------------------------------------------------------------------------- data
@@ -62,9 +67,14 @@ def normalize_verdict(v: Any) -> str:
     if not isinstance(v, str):
         return "unknown"
     s = v.strip().lower()
-    for word, verdict in (("steady", "steady"), ("accel", "accelerating"),
-                          ("decel", "decelerating"), ("arrest", "arrested"),
-                          ("jammed", "arrested"), ("stopped", "arrested")):
+    for word, verdict in (
+        ("steady", "steady"),
+        ("accel", "accelerating"),
+        ("decel", "decelerating"),
+        ("arrest", "arrested"),
+        ("jammed", "arrested"),
+        ("stopped", "arrested"),
+    ):
         if s.startswith(word):
             return verdict
     return "unknown"
@@ -77,8 +87,9 @@ def mean_velocity(ds, key: str | None = None):
     dims = _axis_dims(ds)
     if key is not None:
         if key not in ds.data_vars:
-            raise FlowmapError(f"the sweep has no variable {key!r}; variables: "
-                               f"{', '.join(ds.data_vars)}")
+            raise FlowmapError(
+                f"the sweep has no variable {key!r}; variables: {', '.join(ds.data_vars)}"
+            )
         return ds[key].astype(float), f"summary '{key}'"
     for k in VELOCITY_KEYS:
         if k in ds.data_vars and ds[k].dims == tuple(dims):
@@ -136,9 +147,13 @@ def run_verdicts(ds, velocity=None, arrested_below: float = 0.01):
         if status[idx] != "done":
             failed = status[idx] == "failed" and errors is not None
             err = str(errors[idx]) if failed and errors is not None else ""
-            out[idx] = ("arrested" if failed and JAM_ERROR in err else
-                        "accelerating" if failed and any(w in err for w in RUNAWAY_ERRORS)
-                        else NO_DATA)
+            out[idx] = (
+                "arrested"
+                if failed and JAM_ERROR in err
+                else "accelerating"
+                if failed and any(w in err for w in RUNAWAY_ERRORS)
+                else NO_DATA
+            )
             continue
         v = normalize_verdict(raw[idx] if raw is not None else None)
         if np.isfinite(vel[idx]) and abs(vel[idx]) < arrested_below:
@@ -147,10 +162,16 @@ def run_verdicts(ds, velocity=None, arrested_below: float = 0.01):
     return xr.DataArray(out.astype(str), dims=ds["status"].dims, coords=ds["status"].coords)
 
 
-def flowmap_data(ds, x: str | None = None, y: str | None = None,
-                 at: Mapping[str, Any] | None = None, velocity: str | None = None,
-                 holdup_key: str | None = None, arrested_below: float = 0.01,
-                 replicates: tuple[str, ...] = REPLICATE_DIMS):
+def flowmap_data(
+    ds,
+    x: str | None = None,
+    y: str | None = None,
+    at: Mapping[str, Any] | None = None,
+    velocity: str | None = None,
+    holdup_key: str | None = None,
+    arrested_below: float = 0.01,
+    replicates: tuple[str, ...] = REPLICATE_DIMS,
+):
     """The map as an :class:`xarray.Dataset` over ``(y, x)`` (or ``(x,)``): ``verdict``
     (majority over replicates), ``agreement`` (its share), ``n_runs`` (runs done),
     ``n_failed``,
@@ -163,8 +184,9 @@ def flowmap_data(ds, x: str | None = None, y: str | None = None,
     free = [d for d in dims if d not in replicates and ds.sizes[d] > 1]
     if x is None:
         if not free:
-            raise FlowmapError(f"nothing to map: the sweep's axes {dims} are replicates or "
-                               "of length 1")
+            raise FlowmapError(
+                f"nothing to map: the sweep's axes {dims} are replicates or of length 1"
+            )
         x = free[0]
     if y is None:
         rest = [d for d in free if d != x]
@@ -178,15 +200,17 @@ def flowmap_data(ds, x: str | None = None, y: str | None = None,
     left = [d for d in pooled if d not in replicates and ds.sizes[d] > 1]
     if left:
         opts = "; ".join(f"{d}: {', '.join(map(_fmt, ds[d].values))}" for d in left)
-        raise FlowmapError(f"the sweep also varies {', '.join(left)} ({opts}): fix them "
-                           "with at={name: value} (CLI: --at name=value)")
+        raise FlowmapError(
+            f"the sweep also varies {', '.join(left)} ({opts}): fix them "
+            "with at={name: value} (CLI: --at name=value)"
+        )
     vel, vel_src = mean_velocity(ds, velocity)
     hold, hold_src = holdup(ds, holdup_key)
     verd = run_verdicts(ds, vel, arrested_below)
     map_dims = [d for d in (y, x) if d is not None]
     order = map_dims + pooled
     vt = verd.transpose(*order).values
-    shape = vt.shape[:len(map_dims)]
+    shape = vt.shape[: len(map_dims)]
     flat = vt.reshape(shape + (-1,))
     best = np.empty(shape, dtype=object)
     agree = np.full(shape, np.nan)
@@ -203,25 +227,43 @@ def flowmap_data(ds, x: str | None = None, y: str | None = None,
         top = max(c.values())
         best[idx] = next(v for v in VERDICTS if c.get(v) == top)
         agree[idx] = top / len(vals)
-    done = (ds["status"] == "done")
+    done = ds["status"] == "done"
     vmean = vel.where(done).mean(pooled) if pooled else vel.where(done)
     hmean = hold.where(done).mean(pooled) if pooled else hold.where(done)
     coords = {d: ds[d] for d in map_dims}
     out = xr.Dataset(
-        {"verdict": (map_dims, best.astype(str)), "agreement": (map_dims, agree),
-         "n_runs": (map_dims, nrun), "n_failed": (map_dims, nfail),
-         "mean_velocity": vmean.transpose(*map_dims), "holdup": hmean.transpose(*map_dims)},
-        coords=coords)
-    out.attrs.update(x=x, y=y or "", velocity_source=vel_src, holdup_source=hold_src,
-                     pooled=",".join(pooled), arrested_below=arrested_below)
+        {
+            "verdict": (map_dims, best.astype(str)),
+            "agreement": (map_dims, agree),
+            "n_runs": (map_dims, nrun),
+            "n_failed": (map_dims, nfail),
+            "mean_velocity": vmean.transpose(*map_dims),
+            "holdup": hmean.transpose(*map_dims),
+        },
+        coords=coords,
+    )
+    out.attrs.update(
+        x=x,
+        y=y or "",
+        velocity_source=vel_src,
+        holdup_source=hold_src,
+        pooled=",".join(pooled),
+        arrested_below=arrested_below,
+    )
     return out
 
 
 # --------------------------------------------------------------------------- figure
-def plot_flowmap(source: Any, x: str | None = None, y: str | None = None,
-                 at: Mapping[str, Any] | None = None, out: str | Path | None = None,
-                 velocity: str | None = None, holdup_key: str | None = None,
-                 arrested_below: float = 0.01):
+def plot_flowmap(
+    source: Any,
+    x: str | None = None,
+    y: str | None = None,
+    at: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    velocity: str | None = None,
+    holdup_key: str | None = None,
+    arrested_below: float = 0.01,
+):
     """Draw the flow map of ``source`` (a sweep directory, a ``sweep.nc`` or a gathered
     Dataset): verdict, mean velocity and holdup side by side. With ``out``, save
     ``out.png`` and ``out.svg`` (``out`` without its suffix). Returns ``(figure, data)``."""
@@ -246,8 +288,7 @@ def plot_flowmap(source: Any, x: str | None = None, y: str | None = None,
     cmap = ListedColormap([VERDICT_COLORS[c] for c in cats])
     norm = BoundaryNorm(np.arange(len(cats) + 1) - 0.5, len(cats))
     ax = axs[0]
-    ax.imshow(codes, origin="lower", aspect="auto", cmap=cmap, norm=norm,
-              interpolation="nearest")
+    ax.imshow(codes, origin="lower", aspect="auto", cmap=cmap, norm=norm, interpolation="nearest")
     annotate = nx * ny <= 144
     agree = data["agreement"].values if y else data["agreement"].values[None, :]
     nrun = data["n_runs"].values if y else data["n_runs"].values[None, :]
@@ -256,27 +297,51 @@ def plot_flowmap(source: Any, x: str | None = None, y: str | None = None,
         for j, i in np.ndindex(codes.shape):
             c = cats[codes[j, i]]
             if c == NO_DATA:
-                ax.text(i, j, "failed" if nfail[j, i] else "not run", ha="center",
-                        va="center", fontsize=7, color="0.5")
+                ax.text(
+                    i,
+                    j,
+                    "failed" if nfail[j, i] else "not run",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="0.5",
+                )
                 continue
             label = {"accelerating": "accel.", "decelerating": "decel."}.get(c, c)
             if np.isfinite(agree[j, i]) and agree[j, i] < 1:
                 label += f"\n{round(agree[j, i] * nrun[j, i])}/{nrun[j, i]}"
-            ax.text(i, j, label, ha="center", va="center", fontsize=7,
-                    color="white" if c in ("arrested", "decelerating", "accelerating")
-                    else "black")
+            ax.text(
+                i,
+                j,
+                label,
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="white" if c in ("arrested", "decelerating", "accelerating") else "black",
+            )
     present = [c for c in cats if c in set(verd.ravel())]
-    ax.legend(handles=[Patch(facecolor=VERDICT_COLORS[c], edgecolor="0.5", label=c)
-                       for c in present], loc="upper center", bbox_to_anchor=(0.5, -0.18),
-              ncol=min(3, len(present)), fontsize=7, frameon=False)
+    ax.legend(
+        handles=[Patch(facecolor=VERDICT_COLORS[c], edgecolor="0.5", label=c) for c in present],
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.18),
+        ncol=min(3, len(present)),
+        fontsize=7,
+        frameon=False,
+    )
     ax.set_title("steady-state verdict", fontsize=10)
     for ax, var, title, cm in (
-            (axs[1], "mean_velocity", "mean velocity <u>  (sqrt(gR))", "viridis"),
-            (axs[2], "holdup", "holdup  (m/R)", "cividis")):
+        (axs[1], "mean_velocity", "mean velocity <u>  (sqrt(gR))", "viridis"),
+        (axs[2], "holdup", "holdup  (m/R)", "cividis"),
+    ):
         arr = data[var].values if y else data[var].values[None, :]
         finite = np.isfinite(arr)
-        im = ax.imshow(np.where(finite, arr, np.nan), origin="lower", aspect="auto", cmap=cm,
-                       interpolation="nearest")
+        im = ax.imshow(
+            np.where(finite, arr, np.nan),
+            origin="lower",
+            aspect="auto",
+            cmap=cm,
+            interpolation="nearest",
+        )
         if finite.any():
             fig.colorbar(im, ax=ax, shrink=0.85)
             if annotate:
@@ -284,11 +349,19 @@ def plot_flowmap(source: Any, x: str | None = None, y: str | None = None,
                 for j, i in np.ndindex(arr.shape):
                     if finite[j, i]:
                         dark = hi > lo and (arr[j, i] - lo) / (hi - lo) < 0.5
-                        ax.text(i, j, f"{arr[j, i]:.3g}", ha="center", va="center",
-                                fontsize=7, color="white" if dark else "black")
+                        ax.text(
+                            i,
+                            j,
+                            f"{arr[j, i]:.3g}",
+                            ha="center",
+                            va="center",
+                            fontsize=7,
+                            color="white" if dark else "black",
+                        )
         else:
-            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",
-                    color="0.4")
+            ax.text(
+                0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4"
+            )
         src = data.attrs["velocity_source" if var == "mean_velocity" else "holdup_source"]
         ax.set_title(f"{title}\n[{src}]", fontsize=9)
     for ax in axs:
@@ -303,8 +376,9 @@ def plot_flowmap(source: Any, x: str | None = None, y: str | None = None,
     name = ds.attrs.get("sweep_name") or "sweep"
     sub = f"; pooled over {pooled}" if pooled else ""
     fixed = "; " + ", ".join(f"{k}={_fmt(v)}" for k, v in (at or {}).items()) if at else ""
-    fig.suptitle(f"flow map of {name}{fixed}{sub}; arrested: |<u>| < {arrested_below:g}",
-                 fontsize=10)
+    fig.suptitle(
+        f"flow map of {name}{fixed}{sub}; arrested: |<u>| < {arrested_below:g}", fontsize=10
+    )
     if out is not None:
         stem = Path(out)
         if stem.suffix.lower() in (".png", ".svg", ".pdf"):
@@ -331,8 +405,9 @@ def _axis_dims(ds) -> list[str]:
 def _select(ds, at: Mapping[str, Any]):
     for name, value in at.items():
         if name not in ds.dims:
-            raise FlowmapError(f"at: the sweep has no axis {name!r} (axes: "
-                               f"{', '.join(_axis_dims(ds))})")
+            raise FlowmapError(
+                f"at: the sweep has no axis {name!r} (axes: {', '.join(_axis_dims(ds))})"
+            )
         coord = ds[name].values
         if coord.dtype.kind in "iuf":
             try:
@@ -341,13 +416,15 @@ def _select(ds, at: Mapping[str, Any]):
                 raise FlowmapError(f"at: {name} = {value!r} is not a number") from None
             i = int(np.argmin(np.abs(coord.astype(float) - v)))
             if not math.isclose(float(coord[i]), v, rel_tol=1e-9, abs_tol=1e-12):
-                raise FlowmapError(f"at: {name} = {value!r} is not on the axis "
-                                   f"({', '.join(map(_fmt, coord))})")
+                raise FlowmapError(
+                    f"at: {name} = {value!r} is not on the axis ({', '.join(map(_fmt, coord))})"
+                )
         else:
             matches = [k for k, c in enumerate(coord) if str(c) == str(value)]
             if not matches:
-                raise FlowmapError(f"at: {name} = {value!r} is not on the axis "
-                                   f"({', '.join(map(str, coord))})")
+                raise FlowmapError(
+                    f"at: {name} = {value!r} is not on the axis ({', '.join(map(str, coord))})"
+                )
             i = matches[0]
         ds = ds.isel({name: i})
         ds = ds.expand_dims(name)  # keep the axis (length 1) so dims stay uniform

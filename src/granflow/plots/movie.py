@@ -28,9 +28,17 @@ def ffmpeg_executable() -> str | None:
         return shutil.which("ffmpeg")
 
 
-def render_movie(trajectory: str | Path, out: str | Path, *, color_by: str = "speed",
-                 fps: float = 12.0, stride: int = 1, max_frames: int | None = None,
-                 height: float = 6.0, dpi: int = 80) -> Path:
+def render_movie(
+    trajectory: str | Path,
+    out: str | Path,
+    *,
+    color_by: str = "speed",
+    fps: float = 12.0,
+    stride: int = 1,
+    max_frames: int | None = None,
+    height: float = 6.0,
+    dpi: int = 80,
+) -> Path:
     """Render the frames of ``trajectory`` (GSD or extended XYZ; every ``stride``-th, at
     most ``max_frames``) to ``out`` (``.gif`` or ``.mp4``). Returns the path."""
     from matplotlib.figure import Figure
@@ -83,8 +91,11 @@ def render_movie(trajectory: str | Path, out: str | Path, *, color_by: str = "sp
         if exe is None:
             raise MovieError("MP4 needs ffmpeg: pip install imageio-ffmpeg (or write a .gif)")
         mpl.rcParams["animation.ffmpeg_path"] = exe
-        writer = FFMpegWriter(fps=fps, codec="libx264",  # type: ignore[arg-type]
-                              extra_args=["-pix_fmt", "yuv420p"])
+        writer = FFMpegWriter(
+            fps=fps,
+            codec="libx264",  # type: ignore[arg-type]
+            extra_args=["-pix_fmt", "yuv420p"],
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     coll = draw_frame(ax, frames[0], color_by, norm=norm, ymax=ymax)

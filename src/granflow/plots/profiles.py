@@ -76,8 +76,17 @@ def _panel(ax, ds, name, label, color, ylim):
     ok = np.isfinite(x) & (y >= ylim[0]) & (y <= ylim[1])
     if "nu" in ds and name != "nu":
         ok &= np.nan_to_num(ds["nu"].values) > 1e-3
-    ax.errorbar(x[ok], y[ok], xerr=None if e is None else np.nan_to_num(e[ok]), fmt="o-",
-                ms=2.5, lw=0.8, elinewidth=0.8, capsize=1.5, color=color)
+    ax.errorbar(
+        x[ok],
+        y[ok],
+        xerr=None if e is None else np.nan_to_num(e[ok]),
+        fmt="o-",
+        ms=2.5,
+        lw=0.8,
+        elinewidth=0.8,
+        capsize=1.5,
+        color=color,
+    )
     ax.set_xlabel(label)
     ax.set_ylim(*ylim)
     ax.grid(alpha=0.3)
@@ -110,12 +119,21 @@ def stress_figure(ds) -> Figure:
     y = ds["y"].values
     sel = (y >= ylim[0]) & (y <= ylim[1])
     ax = axs[0]
-    for name, c, lab in (("sigma_yy", "k", r"$\sigma_{yy}$"),
-                         ("sigma_yy_col", "C0", "collisional"),
-                         ("sigma_yy_kin", "C2", "kinetic")):
+    for name, c, lab in (
+        ("sigma_yy", "k", r"$\sigma_{yy}$"),
+        ("sigma_yy_col", "C0", "collisional"),
+        ("sigma_yy_kin", "C2", "kinetic"),
+    ):
         if name in ds:
-            ax.errorbar(ds[name].values[sel], y[sel], xerr=np.nan_to_num(
-                ds[name + "_err"].values[sel]), fmt="-", lw=0.9, color=c, label=lab)
+            ax.errorbar(
+                ds[name].values[sel],
+                y[sel],
+                xerr=np.nan_to_num(ds[name + "_err"].values[sel]),
+                fmt="-",
+                lw=0.9,
+                color=c,
+                label=lab,
+            )
     if "P" in ds:
         ax.plot(ds["P"].values[sel], y[sel], "r--", lw=1.0, label=r"$P$ (overburden of $\nu$)")
     ax.set_xlabel(r"stress / $\rho_p g R$")
@@ -128,8 +146,7 @@ def stress_figure(ds) -> Figure:
         r = ds["stress_ratio"].values
         rerr = ds["stress_ratio_err"].values
         ok = sel & np.isfinite(r) & (np.nan_to_num(ds["nu"].values) > 0.05)
-        ax.errorbar(r[ok], y[ok], xerr=np.nan_to_num(rerr[ok]), fmt="o", ms=2, lw=0.8,
-                    color="C0")
+        ax.errorbar(r[ok], y[ok], xerr=np.nan_to_num(rerr[ok]), fmt="o", ms=2, lw=0.8, color="C0")
         ta = _meta(ds).get("tan_alpha")
         if ta is not None:
             ax.axvline(ta, color="r", ls="--", lw=1.0, label=r"$\tan\alpha$")
@@ -142,8 +159,15 @@ def stress_figure(ds) -> Figure:
         nu = ds["nu"].values
         chi = ds["chi"].values
         ok = np.isfinite(chi) & (nu > 0.05) & (chi > 0)
-        ax.errorbar(nu[ok], chi[ok], yerr=np.nan_to_num(ds["chi_err"].values[ok]), fmt="o",
-                    ms=2.5, lw=0.8, color="C3")
+        ax.errorbar(
+            nu[ok],
+            chi[ok],
+            yerr=np.nan_to_num(ds["chi_err"].values[ok]),
+            fmt="o",
+            ms=2.5,
+            lw=0.8,
+            color="C3",
+        )
         ax.set_yscale("log")
         ax.axvline(0.9069, color="0.5", ls=":", lw=0.8)
     ax.set_xlabel(r"$\nu$")
@@ -153,8 +177,7 @@ def stress_figure(ds) -> Figure:
     return fig
 
 
-def write_figures(ds, out_dir: str | Path, formats=("png", "svg"),
-                  dpi: int = 130) -> list[Path]:
+def write_figures(ds, out_dir: str | Path, formats=("png", "svg"), dpi: int = 130) -> list[Path]:
     """Write ``profiles.<fmt>`` and ``stress.<fmt>`` into ``out_dir`` (atomically)."""
     out = Path(out_dir)
     paths = []

@@ -91,8 +91,16 @@ def _images(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.concatenate(cs), np.concatenate(rs), np.concatenate(ids)
 
 
-def draw_frame(ax, frame: Frame, color_by: str = "speed", norm=None, cmap=None,
-               ymax: float | None = None, images: bool = True, title: str | None = None):
+def draw_frame(
+    ax,
+    frame: Frame,
+    color_by: str = "speed",
+    norm=None,
+    cmap=None,
+    ymax: float | None = None,
+    images: bool = True,
+    title: str | None = None,
+):
     """Draw ``frame`` into ``ax``; returns the :class:`~matplotlib.collections.PatchCollection`
     of the disks (a ScalarMappable for a colourbar)."""
     from matplotlib.collections import PatchCollection
@@ -105,8 +113,13 @@ def draw_frame(ax, frame: Frame, color_by: str = "speed", norm=None, cmap=None,
         c, r, ids = _images(frame)
     else:
         c, r, ids = np.asarray(frame.pos), frame.radius, np.arange(frame.n)
-    coll = PatchCollection([Circle((x, y), rr) for (x, y), rr in zip(c, r, strict=True)],
-                           cmap=cmap, norm=norm, edgecolor="black", linewidth=0.6)
+    coll = PatchCollection(
+        [Circle((x, y), rr) for (x, y), rr in zip(c, r, strict=True)],
+        cmap=cmap,
+        norm=norm,
+        edgecolor="black",
+        linewidth=0.6,
+    )
     coll.set_array(vals[ids])
     ax.add_collection(coll)
     lx = frame.lx
@@ -117,14 +130,32 @@ def draw_frame(ax, frame: Frame, color_by: str = "speed", norm=None, cmap=None,
     ymin = 0.0
     if math.isfinite(ybot):
         depth = max(0.06 * ymax, 0.6)
-        ax.add_patch(Rectangle((-1, ybot - depth), lx + 2, depth, facecolor="0.75",
-                               edgecolor="none", hatch="////", zorder=0))
+        ax.add_patch(
+            Rectangle(
+                (-1, ybot - depth),
+                lx + 2,
+                depth,
+                facecolor="0.75",
+                edgecolor="none",
+                hatch="////",
+                zorder=0,
+            )
+        )
         ax.axhline(ybot, color="black", linewidth=2.0)
         ymin = ybot - depth
     if math.isfinite(ytop):
         depth = max(0.06 * ymax, 0.6)
-        ax.add_patch(Rectangle((-1, ytop), lx + 2, depth, facecolor="0.75",
-                               edgecolor="none", hatch="\\\\\\\\", zorder=0))
+        ax.add_patch(
+            Rectangle(
+                (-1, ytop),
+                lx + 2,
+                depth,
+                facecolor="0.75",
+                edgecolor="none",
+                hatch="\\\\\\\\",
+                zorder=0,
+            )
+        )
         ax.axhline(ytop, color="black", linewidth=2.0)
         ymax = ytop + depth
     for x in (0.0, lx):
@@ -134,23 +165,38 @@ def draw_frame(ax, frame: Frame, color_by: str = "speed", norm=None, cmap=None,
     ax.set_aspect("equal")
     ax.set_xlabel(r"$x/R$")
     ax.set_ylabel(r"$y/R$")
-    ax.set_title(title if title is not None
-                 else f"t = {frame.time:.4g} " + r"$\sqrt{R/g}$" + f", {frame.collisions:,d} coll.",
-                 fontsize=9)
+    ax.set_title(
+        title
+        if title is not None
+        else f"t = {frame.time:.4g} " + r"$\sqrt{R/g}$" + f", {frame.collisions:,d} coll.",
+        fontsize=9,
+    )
     return coll
 
 
-def snapshot_figure(frame: Frame, color_by: str = "speed", *, vmax: float | None = None,
-                    ymax: float | None = None, title: str | None = None,
-                    height: float = 7.0):
+def snapshot_figure(
+    frame: Frame,
+    color_by: str = "speed",
+    *,
+    vmax: float | None = None,
+    ymax: float | None = None,
+    title: str | None = None,
+    height: float = 7.0,
+):
     """A figure of one frame with a colourbar (see :func:`draw_frame`)."""
     from matplotlib.figure import Figure
 
     vals = disk_values(frame, color_by)
     norm = color_norm(vals, color_by, vmax)
-    top = ymax if ymax is not None else (
-        frame.ly if math.isfinite(frame.ly) else
-        1.05 * float(np.max(frame.pos[:, 1] + frame.radius)) + 0.5)
+    top = (
+        ymax
+        if ymax is not None
+        else (
+            frame.ly
+            if math.isfinite(frame.ly)
+            else 1.05 * float(np.max(frame.pos[:, 1] + frame.radius)) + 0.5
+        )
+    )
     aspect = max(top, 1.0) / frame.lx
     width = min(max(height / aspect + 1.8, 3.2), 12.0)
     fig = Figure(figsize=(width, height), layout="constrained")
@@ -191,13 +237,19 @@ def load_frame(run_dir: str | Path, source: str = "auto", index: int = -1) -> Fr
             return Frame.from_simulation(ck.simulation())
     if traj_frame is not None:
         return traj_frame
-    raise SnapshotError(f"{d}: nothing to draw (no {TRAJECTORY_GSD}/.xyz and no "
-                        f"{CHECKPOINT_NAME})")
+    raise SnapshotError(f"{d}: nothing to draw (no {TRAJECTORY_GSD}/.xyz and no {CHECKPOINT_NAME})")
 
 
-def save_snapshot(run_dir: str | Path, out: str | Path | None = None, color_by: str = "speed",
-                  *, source: str = "auto", index: int = -1, formats=("png", "svg"),
-                  dpi: int = 150) -> list[Path]:
+def save_snapshot(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    color_by: str = "speed",
+    *,
+    source: str = "auto",
+    index: int = -1,
+    formats=("png", "svg"),
+    dpi: int = 150,
+) -> list[Path]:
     """Draw a frame of the run in ``run_dir`` (see :func:`load_frame`) to ``out`` (a path
     without suffix; default ``run_dir/snapshot``) as PNG and SVG. Returns the files."""
     from ..io.files import write_bytes_atomic

@@ -101,9 +101,18 @@ class Run:
         if p.is_file():
             z = np.load(p)
             n = len(z["radius"])
-            return Frame(float(z["time"]), int(z["collisions"]), z["pos"], z["vel"], z["spin"],
-                         z["radius"], np.zeros(n, dtype=np.int64), float(z["lx"]), math.inf,
-                         (0.0, math.inf))
+            return Frame(
+                float(z["time"]),
+                int(z["collisions"]),
+                z["pos"],
+                z["vel"],
+                z["spin"],
+                z["radius"],
+                np.zeros(n, dtype=np.int64),
+                float(z["lx"]),
+                math.inf,
+                (0.0, math.inf),
+            )
         if (self.path / RD.CHECKPOINT).is_file():
             from ..plots.snapshot import load_frame
 
@@ -121,8 +130,11 @@ def _read_profile(path: Path) -> Profile | None:
 
         with h5py.File(path, "r") as f:
             y = np.asarray(f["y"][()], dtype=float)
-            arrays = {k: np.asarray(f[k][()], dtype=float) for k in f.keys()
-                      if k != "y" and isinstance(f[k], h5py.Dataset) and f[k].shape == y.shape}
+            arrays = {
+                k: np.asarray(f[k][()], dtype=float)
+                for k in f.keys()
+                if k != "y" and isinstance(f[k], h5py.Dataset) and f[k].shape == y.shape
+            }
             width = f.attrs.get("strip_width")
             wt = f.attrs.get("weighting", "")
     except (OSError, KeyError, TypeError, ValueError):
@@ -130,15 +142,21 @@ def _read_profile(path: Path) -> Profile | None:
 
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             y = np.asarray(ds["y"].values, dtype=float)
-            arrays = {k: np.asarray(ds[k].values, dtype=float) for k in ds.data_vars
-                      if ds[k].dims == ("y",)}
+            arrays = {
+                k: np.asarray(ds[k].values, dtype=float)
+                for k in ds.data_vars
+                if ds[k].dims == ("y",)
+            }
             width = ds.attrs.get("strip_width")
             wt = ds.attrs.get("weighting", "")
     if isinstance(wt, bytes):
         wt = wt.decode()
     weighting = "area" if "area" in str(wt) else "centre"
-    width = float(np.ravel(width)[0]) if width is not None else (
-        float(y[1] - y[0]) if len(y) > 1 else 1.0)
+    width = (
+        float(np.ravel(width)[0])
+        if width is not None
+        else (float(y[1] - y[0]) if len(y) > 1 else 1.0)
+    )
     data = {k: v for k, v in arrays.items() if not k.endswith("_err")}
     err = {k: arrays.get(f"{k}_err", np.full_like(v, np.nan)) for k, v in data.items()}
     return Profile(y, data, err, width, weighting=weighting)
@@ -205,8 +223,15 @@ def combine(runs: list[Run]) -> Profile | None:
         return None
     if len(profs) == 1:
         p = profs[0]
-        return Profile(p.y, dict(p.data), dict(p.err), p.width, 1,
-                       {k: v[None, :] for k, v in p.data.items()}, p.weighting)
+        return Profile(
+            p.y,
+            dict(p.data),
+            dict(p.err),
+            p.width,
+            1,
+            {k: v[None, :] for k, v in p.data.items()},
+            p.weighting,
+        )
     w = profs[0].width
     n = max(len(p.y) for p in profs)
     y = (np.arange(n) + 0.5) * w
@@ -220,8 +245,9 @@ def combine(runs: list[Run]) -> Profile | None:
             m = np.nanmean(stack, axis=0)
             k = np.sum(np.isfinite(stack), axis=0)
             prop = np.sqrt(np.nansum(estack**2, axis=0)) / np.maximum(k, 1)
-            scat = np.where(k >= 2, np.nanstd(stack, axis=0, ddof=1) / np.sqrt(np.maximum(k, 1)),
-                            np.nan)
+            scat = np.where(
+                k >= 2, np.nanstd(stack, axis=0, ddof=1) / np.sqrt(np.maximum(k, 1)), np.nan
+            )
         data[name] = m
         err[name] = np.fmax(prop, scat)
         seeds[name] = stack
@@ -271,14 +297,16 @@ def coarsen(p: Profile, width: float = 2.0, inertia_factor: float = 0.5) -> Prof
         u = np.nan_to_num(pad(p["u"], np.nan))
         v = np.nan_to_num(pad(p["v"], np.nan)) if p.has("v") else np.zeros_like(u)
         om = np.nan_to_num(pad(p["omega"], np.nan)) if p.has("omega") else np.zeros_like(u)
-        for name, mean, cm, k in (("Tuu", u, "u", 1.0), ("Tvv", v, "v", 1.0),
-                                  ("Trot", om, "omega", inertia_factor)):
+        for name, mean, cm, k in (
+            ("Tuu", u, "u", 1.0),
+            ("Tvv", v, "v", 1.0),
+            ("Trot", om, "omega", inertia_factor),
+        ):
             if p.has(name) and cm in data:
                 # law of total variance: within-strip part + spread of the strip means
                 x = np.nan_to_num(pad(p[name], np.nan))
                 c = np.nan_to_num(data[cm])[:, None]
-                data[name] = np.where(N > 0, (wts * (x + k * (mean - c) ** 2)).sum(axis=1),
-                                      np.nan)
+                data[name] = np.where(N > 0, (wts * (x + k * (mean - c) ** 2)).sum(axis=1), np.nan)
                 e = np.nan_to_num(pad(p.err[name], np.nan))
                 err[name] = np.where(N > 0, np.sqrt(((wts * e) ** 2).sum(axis=1)), np.nan)
         if "Tuu" in data and "Tvv" in data:
@@ -288,6 +316,7 @@ def coarsen(p: Profile, width: float = 2.0, inertia_factor: float = 0.5) -> Prof
         if "P" in data and "T" in data:
             data["chi"] = np.where(data["T"] > 0, data["P"] / data["T"], np.nan)
             err["chi"] = np.abs(data["chi"]) * np.sqrt(
-                np.nan_to_num(err["P"] / data["P"]) ** 2 + np.nan_to_num(err["T"] / data["T"]) ** 2)
+                np.nan_to_num(err["P"] / data["P"]) ** 2 + np.nan_to_num(err["T"] / data["T"]) ** 2
+            )
     y = (np.arange(nb) + 0.5) * m * p.width
     return Profile(y, data, err, m * p.width, p.n_runs, weighting=p.weighting)

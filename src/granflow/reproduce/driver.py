@@ -54,8 +54,12 @@ def _cpus() -> int:
 def _git() -> str:
     try:
         here = Path(__file__).resolve().parent
-        r = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"],
-                           capture_output=True, text=True, timeout=5)
+        r = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         return r.stdout.strip() or "unknown commit"
     except (OSError, subprocess.SubprocessError):
         return "unknown commit"
@@ -80,16 +84,27 @@ def _measurer() -> str:
     try:
         from ..measure import attach_standard  # noqa: F401
     except ImportError:
-        return ("granflow.reproduce.profiles, a stop-gap implementing the profile contract of "
-                "issue 3 (granflow.measure could not be imported)")
-    return ("granflow.measure (attach_standard: depth profiles with area-weighted strip "
-            "means, Flyvbjerg-Petersen/Jonsson errors, its MSER + trend steady-state "
-            "detector), after the reproduction's minimum warm-up")
+        return (
+            "granflow.reproduce.profiles, a stop-gap implementing the profile contract of "
+            "issue 3 (granflow.measure could not be imported)"
+        )
+    return (
+        "granflow.measure (attach_standard: depth profiles with area-weighted strip "
+        "means, Flyvbjerg-Petersen/Jonsson errors, its MSER + trend steady-state "
+        "detector), after the reproduction's minimum warm-up"
+    )
 
 
-def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None = None,
-              scale: float | None = None, seeds: int | None = None,
-              echo: Callable[[str], None] = print, command: str = "") -> dict[str, Any]:
+def reproduce(
+    paper: str,
+    out: str | Path,
+    quick: bool = False,
+    jobs: int | None = None,
+    scale: float | None = None,
+    seeds: int | None = None,
+    echo: Callable[[str], None] = print,
+    command: str = "",
+) -> dict[str, Any]:
     """Reproduce ``paper`` into ``out`` (see the module docstring). ``quick`` shortens every
     run to :data:`QUICK_SCALE` of its collisions and keeps :data:`QUICK_SEEDS` seeds per case;
     ``scale``/``seeds`` override both. Returns the contents of ``results.json``."""
@@ -117,8 +132,11 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     for c, s, text in runs:
         cfg = Config.from_toml(text)
         d = out / "runs" / C.run_name(c, s)
-        done = (d / RD.SUMMARY).is_file() and (d / RD.CONFIG).is_file() \
+        done = (
+            (d / RD.SUMMARY).is_file()
+            and (d / RD.CONFIG).is_file()
             and (d / RD.CONFIG).read_text() == text
+        )
         if done:
             reused += 1
         else:
@@ -129,14 +147,19 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
         sp = d / RD.SUMMARY
         if sp.is_file():
             old = json.loads(sp.read_text())
-            if old.get("state") == "ok" and old.get("transient") == tr \
-                    and old.get("averaged") == av:
+            if (
+                old.get("state") == "ok"
+                and old.get("transient") == tr
+                and old.get("averaged") == av
+            ):
                 reused += 1
                 continue
         todo.append((3.0 * (tr + av), name, run_chi, (kind, value, tr, av, str(d))))
     todo.sort(key=lambda t: -t[0])
-    echo(f"reproduce {paper}: {len(runs) + len(chi)} runs ({reused} reused), {jobs} workers, "
-         f"scale {scale:g} -> {out}")
+    echo(
+        f"reproduce {paper}: {len(runs) + len(chi)} runs ({reused} reused), {jobs} workers, "
+        f"scale {scale:g} -> {out}"
+    )
     cache = os.environ.get("NUMBA_CACHE_DIR") or str(out / ".numba_cache")
     os.environ["NUMBA_CACHE_DIR"] = cache
     Path(cache).mkdir(parents=True, exist_ok=True)
@@ -156,10 +179,12 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
                     except Exception as err:  # noqa: BLE001 - a dead worker
                         res = {"state": "failed", "error": f"{type(err).__name__}: {err}"}
                     cpu += float(res.get("wall_seconds") or 0.0)
-                    echo(f"  [{k}/{len(todo)}] {name}: {res.get('state')} "
-                         f"({res.get('collisions', 0):,d} collisions, "
-                         f"{float(res.get('wall_seconds') or 0):.1f} s)"
-                         + (f" {res.get('error', '')[:100]}" if res.get("error") else ""))
+                    echo(
+                        f"  [{k}/{len(todo)}] {name}: {res.get('state')} "
+                        f"({res.get('collisions', 0):,d} collisions, "
+                        f"{float(res.get('wall_seconds') or 0):.1f} s)"
+                        + (f" {res.get('error', '')[:100]}" if res.get("error") else "")
+                    )
             except KeyboardInterrupt:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
@@ -179,14 +204,23 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     import granflow
 
     meta = {
-        "command": command or f"granflow reproduce {paper} --out {out}" + (" --quick" if quick
-                                                                           else ""),
-        "mode": mode, "scale": scale, "n_runs": len(runs), "jobs": jobs, "cpus": _cpus(),
-        "version": granflow.__version__, "git": _git(),
+        "command": command
+        or f"granflow reproduce {paper} --out {out}" + (" --quick" if quick else ""),
+        "mode": mode,
+        "scale": scale,
+        "n_runs": len(runs),
+        "jobs": jobs,
+        "cpus": _cpus(),
+        "version": granflow.__version__,
+        "git": _git(),
         "date": _dt.datetime.now().isoformat(timespec="seconds"),
-        "wall_seconds": time.perf_counter() - t0, "run_seconds": run_seconds,
-        "cpu_seconds": cpu, "all_run_seconds": all_cpu, "post_seconds": post,
-        "reused": reused, "measurer": _measurer(),
+        "wall_seconds": time.perf_counter() - t0,
+        "run_seconds": run_seconds,
+        "cpu_seconds": cpu,
+        "all_run_seconds": all_cpu,
+        "post_seconds": post,
+        "reused": reused,
+        "measurer": _measurer(),
         "limitations": _limitations(),
     }
     text = render(an, findings, figs, meta)
@@ -198,15 +232,18 @@ def reproduce(paper: str, out: str | Path, quick: bool = False, jobs: int | None
     results = {
         "meta": meta,
         "findings": [f.__dict__ for f in findings],
-        "figures": {k: {kk: vv for kk, vv in v.items() if kk != "traceback"}
-                    for k, v in figs.items()},
+        "figures": {
+            k: {kk: vv for kk, vv in v.items() if kk != "traceback"} for k, v in figs.items()
+        },
         "runs": an.summary_rows(),
     }
     write_json_atomic(out / "results.json", results)
     bad = [k for k, v in figs.items() if v.get("error")]
-    echo(f"report: {out / 'report.md'} ({len(findings)} findings; "
-         f"{sum(f.verdict == 'agrees' for f in findings)} agree); "
-         f"wall time {meta['wall_seconds']:.0f} s" + (f"; figures failed: {bad}" if bad else ""))
+    echo(
+        f"report: {out / 'report.md'} ({len(findings)} findings; "
+        f"{sum(f.verdict == 'agrees' for f in findings)} agree); "
+        f"wall time {meta['wall_seconds']:.0f} s" + (f"; figures failed: {bad}" if bad else "")
+    )
     return json.loads(json.dumps(results, default=str))
 
 

@@ -88,18 +88,23 @@ def simple_markdown(text: str) -> str:
             out.append(f"<h{k}>{_inline(m.group(2))}</h{k}>")
             i += 1
             continue
-        if st.startswith("|") and i + 1 < len(lines) and re.match(r"^\s*\|?\s*:?-{3,}",
-                                                                   lines[i + 1]):
+        if (
+            st.startswith("|")
+            and i + 1 < len(lines)
+            and re.match(r"^\s*\|?\s*:?-{3,}", lines[i + 1])
+        ):
             flush()
             head = _cells(st)
             out.append("<table>")
-            out.append("<thead><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) +
-                       "</tr></thead>")
+            out.append(
+                "<thead><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr></thead>"
+            )
             out.append("<tbody>")
             j = i + 2
             while j < len(lines) and lines[j].strip().startswith("|"):
-                out.append("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in
-                                            _cells(lines[j])) + "</tr>")
+                out.append(
+                    "<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in _cells(lines[j])) + "</tr>"
+                )
                 j += 1
             out.append("</tbody>")
             out.append("</table>")
@@ -111,8 +116,12 @@ def simple_markdown(text: str) -> str:
             while i < len(lines) and re.match(r"^[-*]\s+", lines[i].strip()):
                 item = re.sub(r"^[-*]\s+", "", lines[i].strip())
                 i += 1
-                while i < len(lines) and lines[i].startswith("  ") and lines[i].strip() and \
-                        not re.match(r"^[-*]\s+", lines[i].strip()):
+                while (
+                    i < len(lines)
+                    and lines[i].startswith("  ")
+                    and lines[i].strip()
+                    and not re.match(r"^[-*]\s+", lines[i].strip())
+                ):
                     item += " " + lines[i].strip()
                     i += 1
                 out.append(f"<li>{_inline(item)}</li>")
@@ -138,5 +147,7 @@ def to_html(text: str) -> str:
 
 def page(text: str, title: str) -> str:
     """A whole HTML page for the markdown ``text``."""
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(title)}"
-            f"</title><style>{_CSS}</style></head><body>\n{to_html(text)}\n</body></html>\n")
+    return (
+        f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{html.escape(title)}'
+        f"</title><style>{_CSS}</style></head><body>\n{to_html(text)}\n</body></html>\n"
+    )

@@ -53,17 +53,26 @@ def _visible(p: Profile, name: str, min_nu: float) -> np.ndarray:
     return ok
 
 
-def profile_figure(curves: Sequence[Curve], quantities: Sequence[str], title: str = "",
-                   ymax: float | None = None, min_nu: float = 0.01, notes: str = "",
-                   vlines: dict[str, list[tuple[float, str, str]]] | None = None,
-                   width_per_panel: float = 3.3, height: float = 5.0):
+def profile_figure(
+    curves: Sequence[Curve],
+    quantities: Sequence[str],
+    title: str = "",
+    ymax: float | None = None,
+    min_nu: float = 0.01,
+    notes: str = "",
+    vlines: dict[str, list[tuple[float, str, str]]] | None = None,
+    width_per_panel: float = 3.3,
+    height: float = 5.0,
+):
     """One panel per quantity, y/R vertical, every curve with horizontal error bars.
 
     ``vlines``: quantity -> [(x, label, linestyle)] reference lines (e.g. nu_s, nu_m)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width_per_panel * len(quantities) + 0.4, height + (0.5 if notes else 0)),
-                 layout="constrained")
+    fig = Figure(
+        figsize=(width_per_panel * len(quantities) + 0.4, height + (0.5 if notes else 0)),
+        layout="constrained",
+    )
     axes = fig.subplots(1, len(quantities), sharey=True, squeeze=False)[0]
     top = 0.0
     for ax, q in zip(axes, quantities, strict=True):
@@ -76,12 +85,30 @@ def profile_figure(curves: Sequence[Curve], quantities: Sequence[str], title: st
                 continue
             top = max(top, float(p.y[ok].max()))
             err = np.where(np.isfinite(p.err[q][ok]), p.err[q][ok], 0.0)
-            ax.errorbar(p[q][ok], p.y[ok], xerr=err, fmt=c.marker + "-", color=c.color,
-                        ms=3.5, lw=0.8, elinewidth=0.8, capsize=1.5, label=c.label)
+            ax.errorbar(
+                p[q][ok],
+                p.y[ok],
+                xerr=err,
+                fmt=c.marker + "-",
+                color=c.color,
+                ms=3.5,
+                lw=0.8,
+                elinewidth=0.8,
+                capsize=1.5,
+                label=c.label,
+            )
         for x, lab, ls in (vlines or {}).get(q, []):
             ax.axvline(x, color="0.3", ls=ls, lw=1.0)
-            ax.text(x, 0.99, " " + lab, transform=ax.get_xaxis_transform(), rotation=90,
-                    va="top", ha="right", fontsize=8)
+            ax.text(
+                x,
+                0.99,
+                " " + lab,
+                transform=ax.get_xaxis_transform(),
+                rotation=90,
+                va="top",
+                ha="right",
+                fontsize=8,
+            )
         ax.set_xlabel(QUANTITIES.get(q, q))
         ax.grid(alpha=0.3)
         if q == "nu":

@@ -102,9 +102,8 @@ def blocking_error(x: np.ndarray, min_blocks: int = 8) -> np.ndarray:
         if x.shape[0] < 2 * min_blocks:
             break
         m = x.shape[0] // 2
-        a, b = x[0:2 * m:2], x[1:2 * m:2]
-        x = np.where(np.isfinite(a) & np.isfinite(b), 0.5 * (a + b),
-                     np.where(np.isfinite(a), a, b))
+        a, b = x[0 : 2 * m : 2], x[1 : 2 * m : 2]
+        x = np.where(np.isfinite(a) & np.isfinite(b), 0.5 * (a + b), np.where(np.isfinite(a), a, b))
     return best
 
 
@@ -115,9 +114,16 @@ class StripProfiles:
 
     wants_log = False
 
-    def __init__(self, length: float, angle: float, inertia_factor: float = 0.5,
-                 strip_width: float = 0.5, interval: float = 0.05, max_blocks: int = 128,
-                 block_samples: int = 4) -> None:
+    def __init__(
+        self,
+        length: float,
+        angle: float,
+        inertia_factor: float = 0.5,
+        strip_width: float = 0.5,
+        interval: float = 0.05,
+        max_blocks: int = 128,
+        block_samples: int = 4,
+    ) -> None:
         self.length = float(length)
         self.angle = float(angle)
         self.k = float(inertia_factor)
@@ -163,8 +169,9 @@ class StripProfiles:
         self._blocks = [np.pad(b, ((0, 0), (0, pad))) for b in self._blocks]
         self.n_strips = new
 
-    def sample(self, pos: np.ndarray, vel: np.ndarray, spin: np.ndarray,
-               radius: np.ndarray) -> None:
+    def sample(
+        self, pos: np.ndarray, vel: np.ndarray, spin: np.ndarray, radius: np.ndarray
+    ) -> None:
         """Add one sample of positions, velocities, spins and radii."""
         y = pos[:, 1]
         w = self.w
@@ -176,8 +183,15 @@ class StripProfiles:
         u, v = vel[:, 0], vel[:, 1]
         s = self._cur
         s[_CNT] += np.bincount(k, minlength=ns)
-        for q, val in ((_U, u), (_V, v), (_W, spin), (_UU, u * u), (_VV, v * v),
-                       (_UV, u * v), (_WW, spin * spin)):
+        for q, val in (
+            (_U, u),
+            (_V, v),
+            (_W, spin),
+            (_UU, u * u),
+            (_VV, v * v),
+            (_UV, u * v),
+            (_WW, spin * spin),
+        ):
             s[q] += np.bincount(k, weights=val, minlength=ns)
         # exact area of every disk inside the strips it overlaps
         k0 = np.floor((y - radius) / w).astype(np.int64)
@@ -194,8 +208,9 @@ class StripProfiles:
             self._cur = np.zeros((_NQ, ns))
             self._cur_n = 0
             if len(self._blocks) >= 2 * self.max_blocks:
-                self._blocks = [self._blocks[i] + self._blocks[i + 1]
-                                for i in range(0, len(self._blocks), 2)]
+                self._blocks = [
+                    self._blocks[i] + self._blocks[i + 1] for i in range(0, len(self._blocks), 2)
+                ]
                 self.block_samples *= 2
 
     # -- results -------------------------------------------------------------------
@@ -217,9 +232,22 @@ class StripProfiles:
             P = math.cos(math.radians(self.angle)) * w * (above + 0.5 * nu)
             T = tuu + tvv
             chi = np.where(T > 0, P / T, np.nan)
-        return {"nu": nu, "n": n, "u": u, "v": v, "omega": om, "Tuu": tuu, "Tvv": tvv,
-                "Tuv": tuv, "T": T, "Trot": trot, "P": P, "chi": chi,
-                "nu3d": nu3d_from_nu(nu), "m3d": mass_flow_rate_3d(nu, u)}
+        return {
+            "nu": nu,
+            "n": n,
+            "u": u,
+            "v": v,
+            "omega": om,
+            "Tuu": tuu,
+            "Tvv": tvv,
+            "Tuv": tuv,
+            "T": T,
+            "Trot": trot,
+            "P": P,
+            "chi": chi,
+            "nu3d": nu3d_from_nu(nu),
+            "m3d": mass_flow_rate_3d(nu, u),
+        }
 
     @property
     def n_blocks(self) -> int:
@@ -246,14 +274,27 @@ class StripProfiles:
         y = (np.arange(ns) + 0.5) * self.w
         data = {}
         for name, (units, long) in VARIABLES.items():
-            data[name] = ("y", np.asarray(mean[name], dtype=float),
-                          {"units": units, "long_name": long})
-            data[name + "_err"] = ("y", np.asarray(errs[name], dtype=float),
-                                   {"units": units, "long_name": "standard error of " + name})
-        ds = xr.Dataset(data, coords={"y": ("y", y, {"units": "R",
-                                                      "long_name": "height of the strip centre"})})
-        ds.attrs.update(strip_width=self.w, samples=self.samples, blocks=len(self._blocks),
-                        block_samples=self.block_samples, sample_interval=self.trigger.interval,
-                        t_first=self.t_first, t_last=self.t_last,
-                        measurer="granflow.reproduce.profiles (stop-gap for granflow.measure)")
+            data[name] = (
+                "y",
+                np.asarray(mean[name], dtype=float),
+                {"units": units, "long_name": long},
+            )
+            data[name + "_err"] = (
+                "y",
+                np.asarray(errs[name], dtype=float),
+                {"units": units, "long_name": "standard error of " + name},
+            )
+        ds = xr.Dataset(
+            data, coords={"y": ("y", y, {"units": "R", "long_name": "height of the strip centre"})}
+        )
+        ds.attrs.update(
+            strip_width=self.w,
+            samples=self.samples,
+            blocks=len(self._blocks),
+            block_samples=self.block_samples,
+            sample_interval=self.trigger.interval,
+            t_first=self.t_first,
+            t_last=self.t_last,
+            measurer="granflow.reproduce.profiles (stop-gap for granflow.measure)",
+        )
         return ds

@@ -93,8 +93,9 @@ def _backend(name: str) -> str:
     return "measure"
 
 
-def run_one(config_toml: str, run_dir: str, samples: int = 20000,
-            backend: str = "auto") -> dict[str, Any]:
+def run_one(
+    config_toml: str, run_dir: str, samples: int = 20000, backend: str = "auto"
+) -> dict[str, Any]:
     """Run the config ``config_toml`` into ``run_dir`` (see the module docstring); never
     raises for a failed run (the summary says ``state = "failed"`` and keeps the traceback).
     ``backend``: ``"measure"`` (:mod:`granflow.measure`), ``"reproduce"`` (the stop-gap) or
@@ -113,8 +114,9 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
     ctx: dict[str, Any] = {"phase": "setup"}
     try:
         backend = _backend(backend)
-        summary["measurer"] = ("granflow.measure" if backend == "measure"
-                               else "granflow.reproduce.profiles")
+        summary["measurer"] = (
+            "granflow.measure" if backend == "measure" else "granflow.reproduce.profiles"
+        )
         cfg = Config.from_toml(config_toml)
         write_text_atomic(d / RD.CONFIG, config_toml)
         mc, rc = cfg.measure, cfg.run
@@ -132,8 +134,9 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
             sim.run(collisions=warm_budget // 2)
         else:
             sim.run(collisions=warm_budget, time=0.9 * t_cap if t_cap else None)
-        interval = _interval(series, mc.sample_interval, avg, samples,
-                             t_cap - sim.state.time if t_cap else None)
+        interval = _interval(
+            series, mc.sample_interval, avg, samples, t_cap - sim.state.time if t_cap else None
+        )
         ctx["interval"] = interval
         if backend == "measure":
             _with_measure(sim, cfg, series, ctx, summary)
@@ -143,21 +146,40 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
         summary["state"] = "ok"
     except SimulationError as err:
         msg = str(err)
-        summary.update(state="jammed" if "jammed" in msg or "stopped advancing" in msg
-                       else "failed", error=msg, phase=ctx["phase"])
+        summary.update(
+            state="jammed" if "jammed" in msg or "stopped advancing" in msg else "failed",
+            error=msg,
+            phase=ctx["phase"],
+        )
     except Exception as err:  # noqa: BLE001 - recorded in the summary
-        summary.update(state="failed", error=f"{type(err).__name__}: {err}", phase=ctx["phase"],
-                       traceback=traceback.format_exc())
+        summary.update(
+            state="failed",
+            error=f"{type(err).__name__}: {err}",
+            phase=ctx["phase"],
+            traceback=traceback.format_exc(),
+        )
     # ---- write what there is
     try:
         if sim is not None:
-            summary.update({k: v for k, v in sim.summary().items() if k not in summary
-                            or k in ("collisions", "time", "events")})
+            summary.update(
+                {
+                    k: v
+                    for k, v in sim.summary().items()
+                    if k not in summary or k in ("collisions", "time", "events")
+                }
+            )
             st = sim.state
             o = st.by_tag  # rows in particle-id order
-            np.savez_compressed(d / FRAME, pos=st.positions[o], vel=st.velocities[o],
-                                spin=st.spin[o], radius=st.radius[o],
-                                lx=sim.boundary.lx, time=st.time, collisions=sim.collisions)
+            np.savez_compressed(
+                d / FRAME,
+                pos=st.positions[o],
+                vel=st.velocities[o],
+                spin=st.spin[o],
+                radius=st.radius[o],
+                lx=sim.boundary.lx,
+                time=st.time,
+                collisions=sim.collisions,
+            )
         if series is not None and series.rows:
             np.savez_compressed(d / SERIES, **series.arrays())
         ds = ctx.get("dataset")
@@ -176,8 +198,11 @@ def run_one(config_toml: str, run_dir: str, samples: int = 20000,
         summary["wall_seconds"] = time.perf_counter() - wall0
         write_json_atomic(d / SUMMARY, _clean(summary))
     except Exception as err:  # noqa: BLE001
-        summary.update(state="failed", error=f"writing results: {type(err).__name__}: {err}",
-                       traceback=traceback.format_exc())
+        summary.update(
+            state="failed",
+            error=f"writing results: {type(err).__name__}: {err}",
+            traceback=traceback.format_exc(),
+        )
         write_json_atomic(d / SUMMARY, _clean(summary))
     return summary
 
@@ -197,8 +222,9 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def _interval(series: _Series, minimum: float, avg: int, samples: int,
-              t_left: float | None = None) -> float:
+def _interval(
+    series: _Series, minimum: float, avg: int, samples: int, t_left: float | None = None
+) -> float:
     """A sampling interval giving about ``samples`` samples over the averaging window: ``avg``
     collisions at the collision rate of the last quarter of the series, or ``t_left`` (the
     time left) if that is shorter. At least ``minimum`` (``measure.sample_interval``) unless
@@ -225,8 +251,7 @@ def _with_measure(sim, cfg, series: _Series, ctx: dict, summary: dict) -> None:
     from ..measure import attach_standard
 
     mc = cfg.measure
-    upd: dict[str, Any] = {"sample_interval": ctx["interval"],
-                           "average_collisions": ctx["avg"]}
+    upd: dict[str, Any] = {"sample_interval": ctx["interval"], "average_collisions": ctx["avg"]}
     if mc.until_steady:
         upd["max_transient_collisions"] = max(1, ctx["warm_budget"] - sim.collisions)
     run: dict[str, Any] = {}
@@ -248,7 +273,8 @@ def _with_measure(sim, cfg, series: _Series, ctx: dict, summary: dict) -> None:
         summary["measure_summary"] = ms
         tc = ms.get("transient_collisions")
         summary["transient"] = {
-            "minimum_warmup": c_warm, "minimum_warmup_time": t_warm,
+            "minimum_warmup": c_warm,
+            "minimum_warmup_time": t_warm,
             "collisions": c_warm + (tc or 0) if mc.until_steady else c_warm,
             "time": ms.get("averaging_start_time", t_warm if not mc.until_steady else None),
             "steady_at_start": ms.get("transient_detected") if mc.until_steady else None,
@@ -261,9 +287,13 @@ def _with_measure(sim, cfg, series: _Series, ctx: dict, summary: dict) -> None:
         if "steady_state" in ms:
             summary["steady_state"] = ms["steady_state"]
             summary["steady_state_detail"] = {
-                "verdict": ms["steady_state"], "slope": ms.get("steady_trend"),
-                "slope_err": ms.get("steady_trend_err"), "drift": ms.get("steady_drift"),
-                "drift_err": ms.get("steady_drift_err"), "ke_state": ms.get("steady_ke_state")}
+                "verdict": ms["steady_state"],
+                "slope": ms.get("steady_trend"),
+                "slope_err": ms.get("steady_trend_err"),
+                "drift": ms.get("steady_drift"),
+                "drift_err": ms.get("steady_drift_err"),
+                "ke_state": ms.get("steady_ke_state"),
+            }
         for k in ("slip_ratio", "slip_velocity", "max_velocity", "max_solid_fraction"):
             if k in ms:
                 summary[k] = ms[k]
@@ -276,9 +306,15 @@ def _with_stopgap(sim, cfg, series: _Series, ctx: dict, summary: dict) -> None:
 
     mc = cfg.measure
     warm_budget, avg = ctx["warm_budget"], ctx["avg"]
-    prof = sim.attach(StripProfiles(cfg.system.length, cfg.system.angle,
-                                    cfg.particles.inertia_factor, mc.strip_width,
-                                    ctx["interval"]))
+    prof = sim.attach(
+        StripProfiles(
+            cfg.system.length,
+            cfg.system.angle,
+            cfg.particles.inertia_factor,
+            mc.strip_width,
+            ctx["interval"],
+        )
+    )
     transient: dict[str, Any] = {}
     if mc.until_steady:
         step = max(1, warm_budget // 8)
@@ -287,9 +323,12 @@ def _with_stopgap(sim, cfg, series: _Series, ctx: dict, summary: dict) -> None:
             cut = mser5(s["u"])
             ok_cut = cut <= len(s["u"]) // 2
             tv = trend_verdict(s["time"][cut:], s["u"][cut:]) if ok_cut else {}
-            transient = {"mser_index": int(cut), "series_points": int(len(s["u"])),
-                         "mser_time": float(s["time"][min(cut, len(s["u"]) - 1)]),
-                         "warmup_trend": tv.get("verdict", "too short")}
+            transient = {
+                "mser_index": int(cut),
+                "series_points": int(len(s["u"])),
+                "mser_time": float(s["time"][min(cut, len(s["u"]) - 1)]),
+                "warmup_trend": tv.get("verdict", "too short"),
+            }
             if ok_cut and tv.get("verdict") == "steady":
                 transient["steady_at_start"] = True
                 break
@@ -338,13 +377,23 @@ def _headline(ds) -> dict[str, float]:  # noqa: D401
         us = float(np.nansum(n[low] * u[low]) / np.nansum(n[low])) if n[low].sum() > 0 else math.nan
     dense = nu >= 0.05
     um = float(np.nanmax(u[dense])) if dense.any() else math.nan
-    return {"slip_velocity": us, "max_velocity": um,
-            "slip_ratio": us / um if um and math.isfinite(um) else math.nan,
-            "max_solid_fraction": float(np.nanmax(nu)) if len(nu) else math.nan}
+    return {
+        "slip_velocity": us,
+        "max_velocity": um,
+        "slip_ratio": us / um if um and math.isfinite(um) else math.nan,
+        "max_solid_fraction": float(np.nanmax(nu)) if len(nu) else math.nan,
+    }
 
 
-def run_chi(kind: str, value: float | str, transient: int, collisions: int, run_dir: str,
-            seed: int = 1, restitution: float = 0.6) -> dict[str, Any]:
+def run_chi(
+    kind: str,
+    value: float | str,
+    transient: int,
+    collisions: int,
+    run_dir: str,
+    seed: int = 1,
+    restitution: float = 0.6,
+) -> dict[str, Any]:
     """chi(nu) points for Fig. 4 from :func:`granflow.measure.rheology.fig4_chi_points`: one
     simple-shear cell at solid fraction ``value`` (``kind = "shear"``) or one Couette cell
     with Type ``value`` walls (``kind = "couette"``). Writes ``chi.npz`` and
@@ -355,29 +404,49 @@ def run_chi(kind: str, value: float | str, transient: int, collisions: int, run_
     d.mkdir(parents=True, exist_ok=True)
     (d / SUMMARY).unlink(missing_ok=True)
     t0 = time.perf_counter()
-    summary: dict[str, Any] = {"kind": kind, "value": value, "transient": transient,
-                               "collisions": transient + collisions, "averaged": collisions,
-                               "seed": seed}
+    summary: dict[str, Any] = {
+        "kind": kind,
+        "value": value,
+        "transient": transient,
+        "collisions": transient + collisions,
+        "averaged": collisions,
+        "seed": seed,
+    }
     try:
         from ..measure.rheology import couette_config, fig4_chi_points
 
         if kind == "shear":
-            pts = fig4_chi_points(shear_solid_fractions=(float(value),), couette=[],
-                                  transient=transient, collisions=collisions,
-                                  restitution=restitution, seed=seed)
+            pts = fig4_chi_points(
+                shear_solid_fractions=(float(value),),
+                couette=[],
+                transient=transient,
+                collisions=collisions,
+                restitution=restitution,
+                seed=seed,
+            )
         else:
-            pts = fig4_chi_points(shear_solid_fractions=(),
-                                  couette=[couette_config(str(value), restitution=restitution,
-                                                          seed=seed)],
-                                  transient=transient, collisions=collisions,
-                                  restitution=restitution, seed=seed)
-        np.savez_compressed(d / "chi.npz", nu=pts.nu, nu_err=pts.nu_err, chi=pts.chi,
-                            chi_err=pts.chi_err, source=pts.source.astype(str),
-                            label=pts.label.astype(str))
+            pts = fig4_chi_points(
+                shear_solid_fractions=(),
+                couette=[couette_config(str(value), restitution=restitution, seed=seed)],
+                transient=transient,
+                collisions=collisions,
+                restitution=restitution,
+                seed=seed,
+            )
+        np.savez_compressed(
+            d / "chi.npz",
+            nu=pts.nu,
+            nu_err=pts.nu_err,
+            chi=pts.chi,
+            chi_err=pts.chi_err,
+            source=pts.source.astype(str),
+            label=pts.label.astype(str),
+        )
         summary.update(state="ok", points=len(pts))
     except Exception as err:  # noqa: BLE001 - recorded
-        summary.update(state="failed", error=f"{type(err).__name__}: {err}",
-                       traceback=traceback.format_exc())
+        summary.update(
+            state="failed", error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc()
+        )
     summary["wall_seconds"] = time.perf_counter() - t0
     write_json_atomic(d / SUMMARY, _clean(summary))
     return summary

@@ -54,8 +54,9 @@ def mser5(x: np.ndarray, batch: int = 5) -> int:
     return d * batch
 
 
-def trend_verdict(t: np.ndarray, x: np.ndarray, batches: int = 10,
-                  tolerance: float = 0.05, sigmas: float = 3.0) -> dict:
+def trend_verdict(
+    t: np.ndarray, x: np.ndarray, batches: int = 10, tolerance: float = 0.05, sigmas: float = 3.0
+) -> dict:
     """The trend of ``x(t)`` over the window ``t[0] .. t[-1]`` (see the module docstring).
     Returns ``verdict``, ``slope`` and ``slope_err`` (units of x per unit time), the
     relative ``drift`` (fitted change over the window / mean), ``mean`` and ``batches``."""
@@ -63,17 +64,24 @@ def trend_verdict(t: np.ndarray, x: np.ndarray, batches: int = 10,
     x = np.asarray(x, dtype=float)
     good = np.isfinite(t) & np.isfinite(x)
     t, x = t[good], x[good]
-    out = {"verdict": "unknown", "slope": math.nan, "slope_err": math.nan, "drift": math.nan,
-           "mean": float(np.mean(x)) if len(x) else math.nan, "batches": 0,
-           "t0": float(t[0]) if len(t) else math.nan, "t1": float(t[-1]) if len(t) else math.nan}
+    out = {
+        "verdict": "unknown",
+        "slope": math.nan,
+        "slope_err": math.nan,
+        "drift": math.nan,
+        "mean": float(np.mean(x)) if len(x) else math.nan,
+        "batches": 0,
+        "t0": float(t[0]) if len(t) else math.nan,
+        "t1": float(t[-1]) if len(t) else math.nan,
+    }
     if len(t) < 2 * batches or not t[-1] > t[0]:
         return out
     edges = np.linspace(t[0], t[-1], batches + 1)
     idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, batches - 1)
     cnt = np.bincount(idx, minlength=batches)
     keep = cnt > 0
-    tb = (np.bincount(idx, weights=t, minlength=batches)[keep] / cnt[keep])
-    xb = (np.bincount(idx, weights=x, minlength=batches)[keep] / cnt[keep])
+    tb = np.bincount(idx, weights=t, minlength=batches)[keep] / cnt[keep]
+    xb = np.bincount(idx, weights=x, minlength=batches)[keep] / cnt[keep]
     nb = len(tb)
     if nb < 4:
         return out
@@ -87,6 +95,7 @@ def trend_verdict(t: np.ndarray, x: np.ndarray, batches: int = 10,
     drift = slope * (t[-1] - t[0]) / abs(mean) if mean != 0 else math.inf
     significant = abs(slope) > sigmas * se and abs(drift) > tolerance
     verdict = "steady" if not significant else ("accelerating" if slope > 0 else "decelerating")
-    out.update(verdict=verdict, slope=slope, slope_err=se, drift=float(drift), mean=mean,
-               batches=nb)
+    out.update(
+        verdict=verdict, slope=slope, slope_err=se, drift=float(drift), mean=mean, batches=nb
+    )
     return out

@@ -143,9 +143,12 @@ class _LocalBackend(_Backend):
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         # spawn: a fresh interpreter that imports granflow after NUMBA_CACHE_DIR is set
-        return cf.ProcessPoolExecutor(max_workers=self.workers,
-                                      mp_context=multiprocessing.get_context("spawn"),
-                                      initializer=W.watch_parent, initargs=(os.getpid(),))
+        return cf.ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=W.watch_parent,
+            initargs=(os.getpid(),),
+        )
 
     def window(self, queued: int) -> int:
         return self.workers
@@ -209,8 +212,9 @@ class _DaskBackend(_Backend):
         try:
             import distributed
         except ImportError as err:
-            raise RuntimeError("the Dask executor needs dask[distributed]: "
-                               "pip install 'granflow[dask]'") from err
+            raise RuntimeError(
+                "the Dask executor needs dask[distributed]: pip install 'granflow[dask]'"
+            ) from err
         self._distributed = distributed
         self.cluster = None
         self._own_client = True
@@ -221,8 +225,12 @@ class _DaskBackend(_Backend):
         elif target in ("dask", "local", "dask-local"):
             n = workers or _cpu_count()
             self.cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR)
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
             self.client = distributed.Client(self.cluster)
             self.description = f"dask LocalCluster ({n} worker processes)"
         elif isinstance(target, str | os.PathLike) and str(target).endswith(".json"):
@@ -238,9 +246,13 @@ class _DaskBackend(_Backend):
         return 1 << 60
 
     def submit(self, fn, *args, key=""):
-        return self.client.submit(fn, *args, pure=False, retries=0,
-                                  key=f"{getattr(fn, '__name__', 'task')}-{key}-"
-                                      f"{time.monotonic_ns()}")
+        return self.client.submit(
+            fn,
+            *args,
+            pure=False,
+            retries=0,
+            key=f"{getattr(fn, '__name__', 'task')}-{key}-{time.monotonic_ns()}",
+        )
 
     def wait(self, futures, timeout):
         try:
@@ -281,16 +293,21 @@ def _backend(executor: Any, workers: int | None) -> _Backend:
     if executor is None or executor == "local":
         return _LocalBackend(workers)
     if isinstance(executor, cf.ThreadPoolExecutor):
-        raise ValueError("a ThreadPoolExecutor cannot run a sweep (runs hold the GIL); use "
-                         "processes")
+        raise ValueError(
+            "a ThreadPoolExecutor cannot run a sweep (runs hold the GIL); use processes"
+        )
     if isinstance(executor, cf.Executor):
         n = workers or getattr(executor, "_max_workers", None) or _cpu_count()
         return _LocalBackend(n, pool=executor)
     if isinstance(executor, str) and not (
-            executor in ("dask", "local", "dask-local") or "://" in executor
-            or executor.endswith(".json")):
-        raise ValueError(f"executor = {executor!r}: use 'local', 'dask', a scheduler address "
-                         "'tcp://HOST:PORT' or a scheduler file '*.json'")
+        executor in ("dask", "local", "dask-local")
+        or "://" in executor
+        or executor.endswith(".json")
+    ):
+        raise ValueError(
+            f"executor = {executor!r}: use 'local', 'dask', a scheduler address "
+            "'tcp://HOST:PORT' or a scheduler file '*.json'"
+        )
     return _DaskBackend(executor, workers)
 
 
@@ -366,19 +383,34 @@ class _Log:
         self.f.close()
 
 
-def _write_sweep_json(out: Path, sweep: Sweep, points: list[SweepPoint],
-                      status: dict[str, str], errors: dict[str, str], executor: str) -> None:
-    write_json_atomic(out / SWEEP_JSON, {
-        "format": "granflow-sweep-1",
-        **sweep.describe(),
-        "executor": executor,
-        "updated": _dt.datetime.now().isoformat(timespec="seconds"),
-        "counts": dict(collections.Counter(status.values())),
-        "points": [{"key": p.key, "index": list(p.index), "params": p.params,
-                    "status": status[p.key], **({"error": errors[p.key]}
-                                                 if p.key in errors else {})}
-                   for p in points],
-    })
+def _write_sweep_json(
+    out: Path,
+    sweep: Sweep,
+    points: list[SweepPoint],
+    status: dict[str, str],
+    errors: dict[str, str],
+    executor: str,
+) -> None:
+    write_json_atomic(
+        out / SWEEP_JSON,
+        {
+            "format": "granflow-sweep-1",
+            **sweep.describe(),
+            "executor": executor,
+            "updated": _dt.datetime.now().isoformat(timespec="seconds"),
+            "counts": dict(collections.Counter(status.values())),
+            "points": [
+                {
+                    "key": p.key,
+                    "index": list(p.index),
+                    "params": p.params,
+                    "status": status[p.key],
+                    **({"error": errors[p.key]} if p.key in errors else {}),
+                }
+                for p in points
+            ],
+        },
+    )
 
 
 def _prepare_dirs(out: Path, points: list[SweepPoint]) -> None:
@@ -394,10 +426,16 @@ def _prepare_dirs(out: Path, points: list[SweepPoint]) -> None:
 
 
 # --------------------------------------------------------------------------- the loop
-def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
-              workers: int | None = None, retry_failed: bool = False,
-              progress: Callable[[SweepProgress], None] | None = None, gather: bool = True,
-              cache_dir: str | Path | None = None) -> SweepResult:
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    executor: Any = "local",
+    workers: int | None = None,
+    retry_failed: bool = False,
+    progress: Callable[[SweepProgress], None] | None = None,
+    gather: bool = True,
+    cache_dir: str | Path | None = None,
+) -> SweepResult:
     """Run every point of ``sweep`` that is not done into ``out``; see the module doc.
 
     A failed run is recorded (``<key>/error.txt``, ``sweep.json``) and the sweep goes on; a
@@ -415,30 +453,48 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
             if status[p.key] == "failed":
                 errors[p.key] = last_line(out / p.key / RD.ERROR)
         _prepare_dirs(out, points)
-        todo = [p for p in points if status[p.key] == "pending"
-                or (retry_failed and status[p.key] == "failed")]
+        todo = [
+            p
+            for p in points
+            if status[p.key] == "pending" or (retry_failed and status[p.key] == "failed")
+        ]
         skipped = sum(1 for v in status.values() if v == "done")
         logf = _Log(out / SWEEP_LOG)
         desc = "local processes" if executor in (None, "local") else str(executor)
 
-        def report(event: str, point: SweepPoint | None = None, message: str = "",
-                   running: int = 0) -> None:
+        def report(
+            event: str, point: SweepPoint | None = None, message: str = "", running: int = 0
+        ) -> None:
             if progress is None:
                 return
             c = collections.Counter(status.values())
-            progress(SweepProgress(len(points), c["done"], running, c["failed"],
-                                   c["pending"] + c["running"] - running, skipped,
-                                   time.perf_counter() - t0, event, point, message, desc))
+            progress(
+                SweepProgress(
+                    len(points),
+                    c["done"],
+                    running,
+                    c["failed"],
+                    c["pending"] + c["running"] - running,
+                    skipped,
+                    time.perf_counter() - t0,
+                    event,
+                    point,
+                    message,
+                    desc,
+                )
+            )
 
-        logf("session", f"{len(points)} points: {skipped} done, {len(todo)} to run, "
-                        f"{sum(1 for v in status.values() if v == 'failed')} failed"
-                        f"{' (retrying them)' if retry_failed else ''}")
+        logf(
+            "session",
+            f"{len(points)} points: {skipped} done, {len(todo)} to run, "
+            f"{sum(1 for v in status.values() if v == 'failed')} failed"
+            f"{' (retrying them)' if retry_failed else ''}",
+        )
         _write_sweep_json(out, sweep, points, status, errors, desc)
         ran = 0
         try:
             if todo:
-                cache = str(cache_dir or os.environ.get("NUMBA_CACHE_DIR")
-                            or (out / CACHE_SUBDIR))
+                cache = str(cache_dir or os.environ.get("NUMBA_CACHE_DIR") or (out / CACHE_SUBDIR))
                 Path(cache).mkdir(parents=True, exist_ok=True)
                 with _environ(NUMBA_CACHE_DIR=cache), _sigterm_as_interrupt():
                     backend = _backend(executor, workers)
@@ -446,8 +502,9 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
                     logf("executor", f"{desc}; NUMBA_CACHE_DIR={cache}")
                     report("start", message=desc)
                     try:
-                        ran = _dispatch(backend, out, sweep, points, todo, status, errors,
-                                        logf, report, desc)
+                        ran = _dispatch(
+                            backend, out, sweep, points, todo, status, errors, logf, report, desc
+                        )
                     except BaseException:
                         backend.close(cancel=True)
                         raise
@@ -463,8 +520,11 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
             raise
         _write_sweep_json(out, sweep, points, status, errors, desc)
         c = collections.Counter(status.values())
-        logf("end", f"{c['done']} done, {c['failed']} failed, {c['pending']} pending "
-                    f"({time.perf_counter() - t0:.1f} s)")
+        logf(
+            "end",
+            f"{c['done']} done, {c['failed']} failed, {c['pending']} pending "
+            f"({time.perf_counter() - t0:.1f} s)",
+        )
         logf.close()
     ds_path = None
     if gather:
@@ -474,23 +534,43 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Any = "local",
             _gather(out, write=True)
         except Exception as err:  # noqa: BLE001 - the runs are safe; gather() can be redone
             with contextlib.suppress(OSError), open(out / SWEEP_LOG, "a") as f:
-                f.write(f"{_dt.datetime.now().isoformat(timespec='milliseconds')} "
-                        f"gather-failed {type(err).__name__}: {err}\n")
+                f.write(
+                    f"{_dt.datetime.now().isoformat(timespec='milliseconds')} "
+                    f"gather-failed {type(err).__name__}: {err}\n"
+                )
             report("end", message=f"gathering {SWEEP_NC} failed: {type(err).__name__}: {err}")
         else:
             ds_path = out / SWEEP_NC
             report("end")
     else:
         report("end")
-    return SweepResult(out, len(points), c["done"], c["failed"], c["pending"], ran, skipped,
-                       time.perf_counter() - t0, desc,
-                       {k: errors.get(k, "") for k, v in status.items() if v == "failed"},
-                       ds_path)
+    return SweepResult(
+        out,
+        len(points),
+        c["done"],
+        c["failed"],
+        c["pending"],
+        ran,
+        skipped,
+        time.perf_counter() - t0,
+        desc,
+        {k: errors.get(k, "") for k, v in status.items() if v == "failed"},
+        ds_path,
+    )
 
 
-def _dispatch(backend: _Backend, out: Path, sweep: Sweep, points: list[SweepPoint],
-              todo: list[SweepPoint], status: dict[str, str], errors: dict[str, str],
-              logf: _Log, report: Callable[..., None], desc: str) -> int:
+def _dispatch(
+    backend: _Backend,
+    out: Path,
+    sweep: Sweep,
+    points: list[SweepPoint],
+    todo: list[SweepPoint],
+    status: dict[str, str],
+    errors: dict[str, str],
+    logf: _Log,
+    report: Callable[..., None],
+    desc: str,
+) -> int:
     # warm the shared cache once, on one worker, for each kind of system in the sweep
     kinds: dict[str, SweepPoint] = {}
     for p in todo:
@@ -501,21 +581,28 @@ def _dispatch(backend: _Backend, out: Path, sweep: Sweep, points: list[SweepPoin
             if n == 0 and isinstance(backend, _LocalBackend):
                 backend.prestart()
             info = fut.result()
-            logf("warm", f"{p.config.system.kind}: {info['seconds']:.1f} s on "
-                         f"{info['host']}:{info['pid']} (cache {info['cache_dir'] or 'default'})")
+            logf(
+                "warm",
+                f"{p.config.system.kind}: {info['seconds']:.1f} s on "
+                f"{info['host']}:{info['pid']} (cache {info['cache_dir'] or 'default'})",
+            )
         except cf.BrokenExecutor as err:
             logf("warm-failed", f"{type(err).__name__}: {err}")
             raise RuntimeError(
                 "the sweep's first worker process died before running anything. If Sweep.run "
-                "is called from a script, put the call under `if __name__ == \"__main__\":` "
-                "(worker processes are spawned and import the main module)") from err
+                'is called from a script, put the call under `if __name__ == "__main__":` '
+                "(worker processes are spawned and import the main module)"
+            ) from err
         except Exception as err:  # noqa: BLE001 - the runs themselves will report it
             logf("warm-failed", f"{type(err).__name__}: {err}")
     if isinstance(backend, _DaskBackend):
         dirs = set(backend.worker_cache_dirs().values())
         if len(dirs) > 1 or "" in dirs:
-            logf("warning", f"the Dask workers' NUMBA_CACHE_DIR differ or are unset ({dirs}); "
-                            "each worker compiles once")
+            logf(
+                "warning",
+                f"the Dask workers' NUMBA_CACHE_DIR differ or are unset ({dirs}); "
+                "each worker compiles once",
+            )
     retrying = {p.key for p in todo if status[p.key] == "failed"}
     queue = collections.deque(todo)
     inflight: dict[Any, SweepPoint] = {}
@@ -528,8 +615,7 @@ def _dispatch(backend: _Backend, out: Path, sweep: Sweep, points: list[SweepPoin
             errors.pop(p.key, None)
             fresh = p.key in retrying
             retrying.discard(p.key)
-            inflight[backend.submit(W.run_point, p.toml, str(out / p.key), fresh,
-                                    key=p.key)] = p
+            inflight[backend.submit(W.run_point, p.toml, str(out / p.key), fresh, key=p.key)] = p
             logf("run", f"{p.key} {p.label}{' (fresh)' if fresh else ''}")
             report("submit", p, running=backend.running(inflight))
         finished = backend.wait(list(inflight), timeout=0.5)
@@ -542,10 +628,14 @@ def _dispatch(backend: _Backend, out: Path, sweep: Sweep, points: list[SweepPoin
                 how = " resumed from its checkpoint" if rec.get("resumed") else ""
                 if rec.get("resume_error"):
                     how = f" from the start (checkpoint unusable: {rec['resume_error']})"
-                logf("done", f"{p.key} {rec.get('seconds', 0):.2f} s "
-                             f"{rec.get('host', '')}:{rec.get('pid', '')}{how}")
-                report("done", p, f"{rec.get('seconds', 0):.1f} s",
-                       running=backend.running(inflight))
+                logf(
+                    "done",
+                    f"{p.key} {rec.get('seconds', 0):.2f} s "
+                    f"{rec.get('host', '')}:{rec.get('pid', '')}{how}",
+                )
+                report(
+                    "done", p, f"{rec.get('seconds', 0):.1f} s", running=backend.running(inflight)
+                )
             elif rec["status"] == "interrupted":  # a signal to that worker: go on later
                 status[p.key] = "pending"
                 logf("interrupted", f"{p.key} {rec.get('error') or ''}")
@@ -580,8 +670,10 @@ def _result(fut: Any) -> dict[str, Any]:
         tb = "".join(traceback.format_exception(err))
         msg = f"{type(err).__name__}: {err}".strip()
         if isinstance(err, cf.BrokenExecutor):
-            msg = ("the worker process died while this run was in flight (killed, out of "
-                   f"memory, or crashed): {msg}")
+            msg = (
+                "the worker process died while this run was in flight (killed, out of "
+                f"memory, or crashed): {msg}"
+            )
         return {"status": "failed", "error": msg, "traceback": tb}
     if not isinstance(rec, dict) or "status" not in rec:
         return {"status": "failed", "error": f"unexpected worker result {rec!r}"}

@@ -38,8 +38,10 @@ PROFILES_FILE = PROFILES_NC
 def load_meta(out: str | Path) -> dict[str, Any]:
     p = Path(out) / SWEEP_JSON
     if not p.is_file():
-        raise FileNotFoundError(f"{str(p)!r} does not exist: {str(out)!r} is not a sweep "
-                                "directory (run 'granflow sweep' first)")
+        raise FileNotFoundError(
+            f"{str(p)!r} does not exist: {str(out)!r} is not a sweep "
+            "directory (run 'granflow sweep' first)"
+        )
     return json.loads(p.read_text())
 
 
@@ -53,8 +55,10 @@ def gather(out: str | Path, write: bool = True, profiles: bool = True):
     axes = meta["axes"]
     dims = [a["name"] for a in axes]
     shape = tuple(len(a["values"]) for a in axes)
-    coords = {a["name"]: xr.Variable(a["name"], _coord_values(a["values"]),
-                                     {"field": a["field"]}) for a in axes}
+    coords = {
+        a["name"]: xr.Variable(a["name"], _coord_values(a["values"]), {"field": a["field"]})
+        for a in axes
+    }
     points = meta["points"]
 
     keys = np.full(shape, "", dtype=object)
@@ -81,13 +85,17 @@ def gather(out: str | Path, write: bool = True, profiles: bool = True):
     data_vars: dict[str, Any] = {
         "run": (dims, keys.astype(str), {"long_name": "run directory (hash of its config)"}),
         "status": (dims, stat.astype(str), {"long_name": "done / failed / pending"}),
-        "error": (dims, errs.astype(str), {"long_name": "a failed run's error (last line "
-                                                        "of its error.txt)"}),
+        "error": (
+            dims,
+            errs.astype(str),
+            {"long_name": "a failed run's error (last line of its error.txt)"},
+        ),
     }
     for name, arr in _summary_arrays(summaries, shape).items():
         if name in dims:  # e.g. seed: drop it if it is the coordinate, else keep it aside
             coord = np.broadcast_to(
-                coords[name].values.reshape([-1 if d == name else 1 for d in dims]), shape)
+                coords[name].values.reshape([-1 if d == name else 1 for d in dims]), shape
+            )
             done = stat == "done"
             a, c = arr[done], coord[done]
             if a.dtype.kind in "iuf" and c.dtype.kind in "iuf":
@@ -99,15 +107,17 @@ def gather(out: str | Path, write: bool = True, profiles: bool = True):
     ds = xr.Dataset(data_vars, coords=coords)
     if prof:
         ds = _add_profiles(ds, dims, shape, prof)
-    ds.attrs.update({
-        "title": f"granflow sweep {meta.get('name') or ''}".strip(),
-        "sweep_name": meta.get("name") or "",
-        "sweep_axes": json.dumps(axes),
-        "base_config": _toml(meta.get("base", {})),
-        "n_runs": len(points),
-        "n_done": int(np.sum(stat == "done")),
-        "n_failed": int(np.sum(stat == "failed")),
-    })
+    ds.attrs.update(
+        {
+            "title": f"granflow sweep {meta.get('name') or ''}".strip(),
+            "sweep_name": meta.get("name") or "",
+            "sweep_axes": json.dumps(axes),
+            "base_config": _toml(meta.get("base", {})),
+            "n_runs": len(points),
+            "n_done": int(np.sum(stat == "done")),
+            "n_failed": int(np.sum(stat == "failed")),
+        }
+    )
     if meta.get("description"):
         ds.attrs["description"] = meta["description"]
     if write:
@@ -150,8 +160,9 @@ def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _summary_arrays(summaries: list[tuple[tuple[int, ...], dict[str, Any]]],
-                    shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+def _summary_arrays(
+    summaries: list[tuple[tuple[int, ...], dict[str, Any]]], shape: tuple[int, ...]
+) -> dict[str, np.ndarray]:
     order: dict[str, None] = {}
     for _, s in summaries:
         for k in s:
@@ -183,8 +194,16 @@ def _summary_arrays(summaries: list[tuple[tuple[int, ...], dict[str, Any]]],
     return arrays
 
 
-_HIDDEN_ATTRS = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid",
-                 "_Netcdf4Coordinates", "_FillValue", "_nc3_strict"}
+_HIDDEN_ATTRS = {
+    "DIMENSION_LIST",
+    "REFERENCE_LIST",
+    "CLASS",
+    "NAME",
+    "_Netcdf4Dimid",
+    "_Netcdf4Coordinates",
+    "_FillValue",
+    "_nc3_strict",
+}
 _PHONY = b"This is a netCDF dimension but not a netCDF variable"
 
 
@@ -219,8 +238,11 @@ def read_netcdf_fast(path: Path):
                 fv = np.asarray(fill).ravel()[0]
                 if not np.isnan(fv):
                     data = np.where(data == fv, np.nan, data)
-            attrs = {k: (v.decode() if isinstance(v, bytes) else v)
-                     for k, v in a.items() if k not in _HIDDEN_ATTRS}
+            attrs = {
+                k: (v.decode() if isinstance(v, bytes) else v)
+                for k, v in a.items()
+                if k not in _HIDDEN_ATTRS
+            }
             variables[name] = (dims, data, attrs)
     coords = {n: v for n, v in variables.items() if v[0] == (n,)}
     return xr.Dataset({n: v for n, v in variables.items() if n not in coords}, coords=coords)
@@ -290,10 +312,12 @@ def _add_profiles(ds, dims: list[str], shape: tuple[int, ...], prof: list[tuple[
             if v in r.data_vars:
                 arr[idx] = r[v].transpose(*ref.dims).values
         name = f"profile_{v}" if (v in ds.variables or v in dims) else v
-        new[name] = xr.Variable(tuple(dims) + tuple(rename_dim[d] for d in ref.dims), arr,
-                                dict(ref.attrs))
-    coords = {rename_dim[d]: xr.Variable(rename_dim[d], c.values, dict(c.attrs))
-              for d, c in grid.items()}
+        new[name] = xr.Variable(
+            tuple(dims) + tuple(rename_dim[d] for d in ref.dims), arr, dict(ref.attrs)
+        )
+    coords = {
+        rename_dim[d]: xr.Variable(rename_dim[d], c.values, dict(c.attrs)) for d, c in grid.items()
+    }
     return ds.assign_coords(coords).assign(new)
 
 

@@ -13,8 +13,15 @@ from pathlib import Path
 
 from ..io import rundir as RD
 
-__all__ = ["CACHE_SUBDIR", "LOCK_FILE", "SWEEP_JSON", "SWEEP_LOG", "SWEEP_NC", "last_line",
-           "run_status"]
+__all__ = [
+    "CACHE_SUBDIR",
+    "LOCK_FILE",
+    "SWEEP_JSON",
+    "SWEEP_LOG",
+    "SWEEP_NC",
+    "last_line",
+    "run_status",
+]
 
 SWEEP_JSON = "sweep.json"
 SWEEP_LOG = "sweep.log"

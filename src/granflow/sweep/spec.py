@@ -91,11 +91,9 @@ def check_field(path: str) -> None:
         model = _model_of(fields[part].annotation)
         if model is not None and i == len(parts) - 1:
             sub = ", ".join(f"{path}.{f}" for f in model.model_fields)
-            raise SweepError(f"axis {path!r} is a section, not a field; sweep its fields "
-                             f"({sub})")
+            raise SweepError(f"axis {path!r} is a section, not a field; sweep its fields ({sub})")
         if model is None and i < len(parts) - 1:
-            raise SweepError(f"axis {path!r}: {'.'.join(parts[: i + 1])} is a field, "
-                             "not a section")
+            raise SweepError(f"axis {path!r}: {'.'.join(parts[: i + 1])} is a field, not a section")
 
 
 def _set(data: dict[str, Any], path: str, value: Any) -> None:
@@ -150,9 +148,11 @@ def expand_values(path: str, spec: Any) -> tuple[list[Any], str | None]:
     if isinstance(spec, Mapping):
         bad = set(spec) - _TABLE_KEYS
         if bad:
-            raise SweepError(f"axis {path!r}: unknown key(s) {sorted(bad)} (a range is "
-                             "{start, stop, num} or {start, stop, step}; or {values = [...]}; "
-                             "'name' names the dimension)")
+            raise SweepError(
+                f"axis {path!r}: unknown key(s) {sorted(bad)} (a range is "
+                "{start, stop, num} or {start, stop, step}; or {values = [...]}; "
+                "'name' names the dimension)"
+            )
         name = spec.get("name")
         if name is not None and (not isinstance(name, str) or not name.isidentifier()):
             raise SweepError(f"axis {path!r}: name = {name!r} must be an identifier")
@@ -163,11 +163,14 @@ def expand_values(path: str, spec: Any) -> tuple[list[Any], str | None]:
         else:
             return _range(path, spec), name
     if isinstance(spec, str | bytes) or not isinstance(spec, Sequence):
-        raise SweepError(f"axis {path!r} = {spec!r}: give a list of values or a range table "
-                         "{start, stop, num}")
+        raise SweepError(
+            f"axis {path!r} = {spec!r}: give a list of values or a range table {{start, stop, num}}"
+        )
     if len(spec) > MAX_POINTS:
-        raise SweepError(f"axis {path!r}: {len(spec):,d} values, more than a sweep may have "
-                         f"({MAX_POINTS:,d} runs)")
+        raise SweepError(
+            f"axis {path!r}: {len(spec):,d} values, more than a sweep may have "
+            f"({MAX_POINTS:,d} runs)"
+        )
     values = list(spec)
     if not values:
         raise SweepError(f"axis {path!r}: the list of values is empty")
@@ -191,13 +194,16 @@ def _range(path: str, spec: Mapping[str, Any]) -> list[Any]:
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise SweepError(f"axis {path!r}: num = {num!r} must be an integer >= 1")
         if num > MAX_POINTS:
-            raise SweepError(f"axis {path!r}: num = {num:,d} values, more than a sweep may "
-                             f"have ({MAX_POINTS:,d} runs)")
+            raise SweepError(
+                f"axis {path!r}: num = {num:,d} values, more than a sweep may "
+                f"have ({MAX_POINTS:,d} runs)"
+            )
         if num == 1:
             return [start]
         vals = [start + (stop - start) * k / (num - 1) for k in range(num)]
         if all(isinstance(v, int) for v in (start, stop)) and all(
-                float(v).is_integer() for v in vals):
+            float(v).is_integer() for v in vals
+        ):
             return [int(v) for v in vals]
         return [_clean(v) for v in vals]
     step = spec["step"]
@@ -207,8 +213,10 @@ def _range(path: str, spec: Mapping[str, Any]) -> list[Any]:
     if n < 1:
         raise SweepError(f"axis {path!r}: the range from {start} to {stop} by {step} is empty")
     if n > MAX_POINTS:
-        raise SweepError(f"axis {path!r}: the range from {start} to {stop} by {step} has "
-                         f"{n:,d} values, more than a sweep may have ({MAX_POINTS:,d} runs)")
+        raise SweepError(
+            f"axis {path!r}: the range from {start} to {stop} by {step} has "
+            f"{n:,d} values, more than a sweep may have ({MAX_POINTS:,d} runs)"
+        )
     if all(isinstance(v, int) for v in (start, stop, step)):
         return [start + k * step for k in range(n)]
     return [_clean(start + k * step) for k in range(n)]
@@ -242,8 +250,7 @@ def _dim_names(fields: list[str], given: dict[str, str | None]) -> list[str]:
                 names.append(cand)
                 break
     if len(set(names)) != len(names):
-        raise SweepError(f"axes: dimension names {names} are not unique; give each axis a "
-                         "'name'")
+        raise SweepError(f"axes: dimension names {names} are not unique; give each axis a 'name'")
     return names
 
 
@@ -264,8 +271,7 @@ class SweepPoint:
     def label(self) -> str:
         """``angle=20 seed=1``: the axis values, by dimension name."""
         names = self.dims or tuple(k.rsplit(".", 1)[-1] for k in self.params)
-        return " ".join(f"{n}={_fmt(v)}" for n, v in zip(names, self.params.values(),
-                                                         strict=True))
+        return " ".join(f"{n}={_fmt(v)}" for n, v in zip(names, self.params.values(), strict=True))
 
     @property
     def coords(self) -> dict[str, Any]:
@@ -301,9 +307,13 @@ class Sweep:
         Free text, kept in ``sweep.json`` and the dataset's attributes.
     """
 
-    def __init__(self, base: Config | Mapping[str, Any] | None = None,
-                 axes: Mapping[str, Any] | None = None, name: str | None = None,
-                 description: str | None = None) -> None:
+    def __init__(
+        self,
+        base: Config | Mapping[str, Any] | None = None,
+        axes: Mapping[str, Any] | None = None,
+        name: str | None = None,
+        description: str | None = None,
+    ) -> None:
         errors: list[str] = []
         if base is None:
             base = Config()
@@ -317,8 +327,9 @@ class Sweep:
         self.description = description
         flat = _flatten_axes(axes or {})
         if not flat:
-            raise SweepError("invalid sweep: no axes (add an [axes] table, e.g. "
-                             "'\"system.angle\" = [20, 30]')")
+            raise SweepError(
+                "invalid sweep: no axes (add an [axes] table, e.g. '\"system.angle\" = [20, 30]')"
+            )
         fields: list[str] = []
         values: dict[str, list[Any]] = {}
         given: dict[str, str | None] = {}
@@ -337,8 +348,10 @@ class Sweep:
         total = math.prod(len(values[f]) for f in fields)
         if total > MAX_POINTS:
             shape = " x ".join(f"{f}[{len(values[f]):,d}]" for f in fields)
-            raise SweepError(f"invalid sweep: {shape} = {total:,d} runs, more than a sweep may "
-                             f"have ({MAX_POINTS:,d}); split it or use fewer values")
+            raise SweepError(
+                f"invalid sweep: {shape} = {total:,d} runs, more than a sweep may "
+                f"have ({MAX_POINTS:,d}); split it or use fewer values"
+            )
         # each axis value alone, so a bad one is reported with its field and value
         resolved: dict[str, list[Any]] = {}
         base_data = self.base.to_dict()
@@ -359,12 +372,14 @@ class Sweep:
         if errors:
             raise SweepError("invalid sweep:\n  " + "\n  ".join(errors))
         self.axes: tuple[Axis, ...] = tuple(
-            Axis(f, n, tuple(resolved[f])) for f, n in zip(fields, _dim_names(fields, given),
-                                                            strict=True))
+            Axis(f, n, tuple(resolved[f]))
+            for f, n in zip(fields, _dim_names(fields, given), strict=True)
+        )
         self._points = self._build_points(base_data, values)
 
-    def _build_points(self, base_data: dict[str, Any],
-                      raw: dict[str, list[Any]]) -> list[SweepPoint]:
+    def _build_points(
+        self, base_data: dict[str, Any], raw: dict[str, list[Any]]
+    ) -> list[SweepPoint]:
         points: list[SweepPoint] = []
         errors: list[str] = []
         fields = [a.field for a in self.axes]
@@ -391,8 +406,10 @@ class Sweep:
         """A sweep from a parsed sweep file; ``root`` resolves a relative ``base`` path."""
         bad = set(data) - _TOP_KEYS
         if bad:
-            raise SweepError(f"invalid sweep: unknown top-level key(s) {sorted(bad)} "
-                             f"(allowed: {sorted(_TOP_KEYS)})")
+            raise SweepError(
+                f"invalid sweep: unknown top-level key(s) {sorted(bad)} "
+                f"(allowed: {sorted(_TOP_KEYS)})"
+            )
         base = data.get("base")
         if isinstance(base, str):
             p = Path(base)
@@ -455,14 +472,22 @@ class Sweep:
             "name": self.name,
             "description": self.description,
             "base": self.base.to_dict(),
-            "axes": [{"field": a.field, "name": a.name, "values": list(a.values)}
-                     for a in self.axes],
+            "axes": [
+                {"field": a.field, "name": a.name, "values": list(a.values)} for a in self.axes
+            ],
         }
 
     # -- running ----------------------------------------------------------------------
-    def run(self, out: str | Path, executor: Any = "local", workers: int | None = None,
-            retry_failed: bool = False, progress: Any = None, gather: bool = True,
-            cache_dir: str | Path | None = None) -> Any:
+    def run(
+        self,
+        out: str | Path,
+        executor: Any = "local",
+        workers: int | None = None,
+        retry_failed: bool = False,
+        progress: Any = None,
+        gather: bool = True,
+        cache_dir: str | Path | None = None,
+    ) -> Any:
         """Run every point not yet done into ``out/<key>/`` and gather ``out/sweep.nc``.
 
         ``executor``: ``"local"`` (processes, every core; the default), ``"dask"`` (a Dask
@@ -473,9 +498,16 @@ class Sweep:
         """
         from .execute import run_sweep
 
-        return run_sweep(self, out, executor=executor, workers=workers,
-                         retry_failed=retry_failed, progress=progress, gather=gather,
-                         cache_dir=cache_dir)
+        return run_sweep(
+            self,
+            out,
+            executor=executor,
+            workers=workers,
+            retry_failed=retry_failed,
+            progress=progress,
+            gather=gather,
+            cache_dir=cache_dir,
+        )
 
 
 def _deepcopy(d: Any) -> Any:

@@ -92,8 +92,7 @@ def _run_point(config_toml: str, run_dir: str, fresh: bool) -> dict[str, Any]:
                 write_text_atomic(d / ERROR_FILE, tb)
         except OSError:
             pass
-        rec.update(status="failed", error=f"{type(err).__name__}: {err}".strip(),
-                   traceback=tb)
+        rec.update(status="failed", error=f"{type(err).__name__}: {err}".strip(), traceback=tb)
     rec["seconds"] = time.perf_counter() - t0
     return rec
 
@@ -132,8 +131,11 @@ def cache_info() -> dict[str, Any]:
     """This worker's Numba cache directory (``""``: numba's default, next to the sources)."""
     import numba.core.config as nconfig
 
-    return {"cache_dir": getattr(nconfig, "CACHE_DIR", ""), "host": socket.gethostname(),
-            "pid": os.getpid()}
+    return {
+        "cache_dir": getattr(nconfig, "CACHE_DIR", ""),
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+    }
 
 
 def watch_parent(parent_pid: int, interval: float = 1.0) -> None:

@@ -136,18 +136,30 @@ def select(only: Iterable[str] = ()) -> list[Check]:
     return [c for c in CHECKS if any(p in c.key.lower() or p in c.group.lower() for p in pats)]
 
 
-def run_checks(quick: bool = True, only: Iterable[str] = (),
-               on_result: Callable[[CheckResult], None] | None = None) -> list[CheckResult]:
+def run_checks(
+    quick: bool = True,
+    only: Iterable[str] = (),
+    on_result: Callable[[CheckResult], None] | None = None,
+) -> list[CheckResult]:
     """Run the selected checks; a check that raises is recorded as a failure."""
     results = []
     for c in select(only):
         try:
             res = c.run(quick)
         except Exception as err:  # a crash is a failed check, not a crashed suite
-            res = CheckResult(name=c.key, quantity="(check raised)", reference=float("nan"),
-                              source="", value=float("nan"), stderr=float("nan"),
-                              tolerance="-", passed=False, n_particles=0,
-                              note=f"{type(err).__name__}: {err}", group=c.group)
+            res = CheckResult(
+                name=c.key,
+                quantity="(check raised)",
+                reference=float("nan"),
+                source="",
+                value=float("nan"),
+                stderr=float("nan"),
+                tolerance="-",
+                passed=False,
+                n_particles=0,
+                note=f"{type(err).__name__}: {err}",
+                group=c.group,
+            )
         results.append(res)
         if on_result is not None:
             on_result(res)

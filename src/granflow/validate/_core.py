@@ -10,8 +10,17 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["CheckResult", "compare", "skipped", "blocking_stderr", "block_means", "full_scale",
-           "scaled_full_suite", "replica_mean", "t_factor"]
+__all__ = [
+    "CheckResult",
+    "compare",
+    "skipped",
+    "blocking_stderr",
+    "block_means",
+    "full_scale",
+    "scaled_full_suite",
+    "replica_mean",
+    "t_factor",
+]
 
 _FULL_SCALE = [1.0]
 
@@ -77,9 +86,19 @@ class CheckResult:
         return d
 
 
-def compare(name: str, quantity: str, value: float, stderr: float, reference: float,
-            source: str, allowance: float, n_particles: int, why: str = "",
-            k_sigma: float = 3.0, **kw: Any) -> CheckResult:
+def compare(
+    name: str,
+    quantity: str,
+    value: float,
+    stderr: float,
+    reference: float,
+    source: str,
+    allowance: float,
+    n_particles: int,
+    why: str = "",
+    k_sigma: float = 3.0,
+    **kw: Any,
+) -> CheckResult:
     """The standard rule: pass iff ``|value - reference| <= max(k_sigma * stderr,
     allowance)``. ``allowance`` is the systematic allowance (same units as ``value``) and
     ``why`` says where it comes from. A NaN value or error fails."""
@@ -87,22 +106,49 @@ def compare(name: str, quantity: str, value: float, stderr: float, reference: fl
     bound = max(k_sigma * stderr if math.isfinite(stderr) else 0.0, allowance)
     ok = bool(math.isfinite(value) and math.isfinite(reference) and dev <= bound)
     if stderr > 0 and math.isfinite(stderr):
-        rule = (f"|d|≤max({k_sigma:g}σ, {allowance:.2g})" if allowance > 0
-                else f"|d|≤{k_sigma:g}σ")
+        rule = f"|d|≤max({k_sigma:g}σ, {allowance:.2g})" if allowance > 0 else f"|d|≤{k_sigma:g}σ"
     else:
         rule = f"|d|≤{allowance:.2g}"
-    return CheckResult(name=name, quantity=quantity, reference=float(reference),
-                       source=source, value=float(value), stderr=float(stderr),
-                       tolerance=rule, passed=ok, n_particles=int(n_particles),
-                       allowance=float(allowance), k_sigma=k_sigma, basis=why, **kw)
+    return CheckResult(
+        name=name,
+        quantity=quantity,
+        reference=float(reference),
+        source=source,
+        value=float(value),
+        stderr=float(stderr),
+        tolerance=rule,
+        passed=ok,
+        n_particles=int(n_particles),
+        allowance=float(allowance),
+        k_sigma=k_sigma,
+        basis=why,
+        **kw,
+    )
 
 
-def skipped(name: str, quantity: str, reason: str, source: str = "", reference: float = math.nan,
-            n_particles: int = 0, **kw: Any) -> CheckResult:
+def skipped(
+    name: str,
+    quantity: str,
+    reason: str,
+    source: str = "",
+    reference: float = math.nan,
+    n_particles: int = 0,
+    **kw: Any,
+) -> CheckResult:
     """A check that could not run (``passed = None``)."""
-    return CheckResult(name=name, quantity=quantity, reference=reference, source=source,
-                       value=math.nan, stderr=math.nan, tolerance="-", passed=None,
-                       n_particles=n_particles, note=reason, **kw)
+    return CheckResult(
+        name=name,
+        quantity=quantity,
+        reference=reference,
+        source=source,
+        value=math.nan,
+        stderr=math.nan,
+        tolerance="-",
+        passed=None,
+        n_particles=n_particles,
+        note=reason,
+        **kw,
+    )
 
 
 # --------------------------------------------------------------------------- errors
@@ -136,7 +182,7 @@ def blocking_stderr(x: np.ndarray, alpha: float = 0.01) -> float:
     d = int(math.floor(math.log2(len(x)))) if len(x) >= 2 else 0
     if d < 3:
         return float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
-    x = x[len(x) - 2**d:]
+    x = x[len(x) - 2**d :]
     mu = x.mean()
     s = np.zeros(d)
     gamma = np.zeros(d)

@@ -15,8 +15,9 @@ from ..simulation import Simulation
 from ..triggers import EveryCollisions, Periodic
 
 
-def box_config(n_side: int, nu: float, e: float = 1.0, b: float = -1.0, seed: int = 1,
-               **sections) -> Config:
+def box_config(
+    n_side: int, nu: float, e: float = 1.0, b: float = -1.0, seed: int = 1, **sections
+) -> Config:
     """A fully periodic square box of ``n_side**2`` disks at area fraction ``nu``, no
     gravity, closure (e, b), velocity floor off (``engine.v_min = 0``); perturbed square
     lattice start with uniform random velocities and spins (tests/conftest uses it too)."""
@@ -38,8 +39,10 @@ def peculiar_kinetic(sim: Simulation) -> tuple[float, float]:
     m = st.mass
     vcm = (m[:, None] * v).sum(axis=0) / m.sum()
     w = v - vcm
-    return (0.5 * float(np.sum(m * np.sum(w * w, axis=1))),
-            0.5 * float(np.sum(st.inertia * st.spin**2)))
+    return (
+        0.5 * float(np.sum(m * np.sum(w * w, axis=1))),
+        0.5 * float(np.sum(st.inertia * st.spin**2)),
+    )
 
 
 # --------------------------------------------------------------------------- observers
@@ -135,9 +138,16 @@ class BoxRun:
 
 
 @lru_cache(maxsize=32)
-def elastic_box_run(n_side: int, nu: float, b: float = -1.0, seed: int = 1,
-                    eq_per_particle: float = 100.0, meas_per_particle: float = 400.0,
-                    n_bins: int = 1024, n_snap: int = 64) -> BoxRun:
+def elastic_box_run(
+    n_side: int,
+    nu: float,
+    b: float = -1.0,
+    seed: int = 1,
+    eq_per_particle: float = 100.0,
+    meas_per_particle: float = 400.0,
+    n_bins: int = 1024,
+    n_snap: int = 64,
+) -> BoxRun:
     """Run an elastic box (e = 1, closure b): equilibrate ``eq_per_particle`` collisions
     per particle (each collision counts for both partners), then measure for
     ``meas_per_particle`` collisions per particle (as a time, from the equilibration's
@@ -163,13 +173,33 @@ def elastic_box_run(n_side: int, nu: float, b: float = -1.0, seed: int = 1,
     ktr1, _ = peculiar_kinetic(sim)
     etot1 = sum(sim.state.kinetic_energy())
     return BoxRun(
-        n=n, nu=nu, area=lx * ly, e=1.0, b=b, t_eq=t0, eq_collisions=eq_coll, dt_bin=dt,
-        virial=vb.virial, count=vb.count, k_tr=np.array(snaps.k_tr),
-        k_rot=np.array(snaps.k_rot), snap_vel=np.array(snaps.vel), k_tr_start=ktr0,
-        k_tr_end=ktr1, e_tot_start=etot0, e_tot_end=etot1,
+        n=n,
+        nu=nu,
+        area=lx * ly,
+        e=1.0,
+        b=b,
+        t_eq=t0,
+        eq_collisions=eq_coll,
+        dt_bin=dt,
+        virial=vb.virial,
+        count=vb.count,
+        k_tr=np.array(snaps.k_tr),
+        k_rot=np.array(snaps.k_rot),
+        snap_vel=np.array(snaps.vel),
+        k_tr_start=ktr0,
+        k_tr_end=ktr1,
+        e_tot_start=etot0,
+        e_tot_end=etot1,
         seconds=_time.perf_counter() - wall0,
     )
 
 
-__all__ = ["box_config", "peculiar_kinetic", "VirialBins", "Snapshots", "BoxRun",
-           "elastic_box_run", "EveryCollisions"]
+__all__ = [
+    "box_config",
+    "peculiar_kinetic",
+    "VirialBins",
+    "Snapshots",
+    "BoxRun",
+    "elastic_box_run",
+    "EveryCollisions",
+]

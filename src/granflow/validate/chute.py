@@ -87,10 +87,14 @@ CLOSURES = ("A", "B")
 STEADY_REPLICAS = 4
 
 
-def chute_case(seed: int = 1, closure: str = "A", angle: float = ANGLE,
-               length: float = LENGTH) -> Config:
-    return Config(seed=seed, system={"kind": "chute", "angle": angle, "length": length},
-                  walls={"bottom": {"closure": closure}})
+def chute_case(
+    seed: int = 1, closure: str = "A", angle: float = ANGLE, length: float = LENGTH
+) -> Config:
+    return Config(
+        seed=seed,
+        system={"kind": "chute", "angle": angle, "length": length},
+        walls={"bottom": {"closure": closure}},
+    )
 
 
 class _ChuteBins:
@@ -150,8 +154,7 @@ def _attach_displacements(sim: Simulation, dt: float) -> _Displacements:
     return disp
 
 
-def _mean_velocities(disp: _Displacements, n_bins: int, n: int
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def _mean_velocities(disp: _Displacements, n_bins: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``(<u>, <v>)`` per bin, over ``n`` disks, from the first ``n_bins`` bins."""
     x = np.array(disp.x)[: n_bins + 1]
     y = np.array(disp.y)[: n_bins + 1]
@@ -206,13 +209,14 @@ def steady_replicas(quick: bool = True, closure: str = "A") -> list[np.ndarray]:
     the run of the balances)."""
     sz = _sizes(quick, closure)
     return [chute_run(quick, closure=closure).u] + [
-        _u_series(sz, seed, closure) for seed in range(2, STEADY_REPLICAS + 1)]
+        _u_series(sz, seed, closure) for seed in range(2, STEADY_REPLICAS + 1)
+    ]
 
 
 def _half_drift(u: np.ndarray) -> float:
     """(mean of the second half - mean of the first half) / mean."""
     h = len(u) // 2
-    return (float(u[h:2 * h].mean()) - float(u[:h].mean())) / float(u.mean())
+    return (float(u[h : 2 * h].mean()) - float(u[:h].mean())) / float(u.mean())
 
 
 @lru_cache(maxsize=4)
@@ -249,11 +253,23 @@ def _chute_run(sz: ChuteSizes, seed: int, closure: str) -> ChuteRun:
             summary = dict(meas.summary())
         except Exception as err:  # the measurement interface is still moving
             meas_err = f"granflow.measure results unavailable: {type(err).__name__}: {err}"
-    return ChuteRun(n=n, angle=cfg.system.angle, length=cfg.system.length, dt=sz.dt_bin,
-                    px=bins.px, py=bins.py, de=bins.de_pair + bins.de_wall, u=u, v=v,
-                    collisions=sim.collisions - c0, seconds=_time.perf_counter() - w0,
-                    transient=sz.transient, profiles=profiles, measure_summary=summary,
-                    measure_error=meas_err)
+    return ChuteRun(
+        n=n,
+        angle=cfg.system.angle,
+        length=cfg.system.length,
+        dt=sz.dt_bin,
+        px=bins.px,
+        py=bins.py,
+        de=bins.de_pair + bins.de_wall,
+        u=u,
+        v=v,
+        collisions=sim.collisions - c0,
+        seconds=_time.perf_counter() - w0,
+        transient=sz.transient,
+        profiles=profiles,
+        measure_summary=summary,
+        measure_error=meas_err,
+    )
 
 
 def _attach_measure(sim: Simulation, cfg: Config, window: float):
@@ -264,9 +280,14 @@ def _attach_measure(sim: Simulation, cfg: Config, window: float):
     except ImportError as err:
         return None, f"measurement package not available ({err})"
     try:
-        mcfg = cfg.updated(measure={"sample_interval": MEASURE_SAMPLE_INTERVAL,
-                                    "until_steady": False, "average_collisions": None},
-                           run={"collisions": None, "time": window})
+        mcfg = cfg.updated(
+            measure={
+                "sample_interval": MEASURE_SAMPLE_INTERVAL,
+                "until_steady": False,
+                "average_collisions": None,
+            },
+            run={"collisions": None, "time": window},
+        )
         return attach_standard(sim, mcfg), ""
     except Exception as err:
         return None, f"granflow.measure.attach_standard failed: {type(err).__name__}: {err}"
@@ -275,9 +296,11 @@ def _attach_measure(sim: Simulation, cfg: Config, window: float):
 def _drift_note(r: ChuteRun) -> str:
     h = len(r.u) // 2
     u1, u2 = r.u[:h].mean(), r.u[h:].mean()
-    return (f"<u> = {r.u.mean():.2f}; halves {u1:.2f} / {u2:.2f} (drift "
-            f"{(u2 - u1) / r.u.mean():+.1%}, see check_steady); {r.collisions} collisions in "
-            f"{len(r.u) * r.dt:g} sqrt(R/g)")
+    return (
+        f"<u> = {r.u.mean():.2f}; halves {u1:.2f} / {u2:.2f} (drift "
+        f"{(u2 - u1) / r.u.mean():+.1%}, see check_steady); {r.collisions} collisions in "
+        f"{len(r.u) * r.dt:g} sqrt(R/g)"
+    )
 
 
 def check_steady(quick: bool = True, closure: str = "A") -> CheckResult:
@@ -306,12 +329,24 @@ def check_steady(quick: bool = True, closure: str = "A") -> CheckResult:
     if r.measure_summary and "steady_state" in r.measure_summary:
         verdict = f"; granflow.measure verdict (seed 1): {r.measure_summary['steady_state']}"
     per = ", ".join(f"{x:+.3f}" for x in drifts)
-    return compare(f"chute steady ({closure})", "<u> drift, 2nd - 1st half / <u>", d, se, 0.0,
-                   "steady state", allowance=0.0, n_particles=r.n, why="none",
-                   k_sigma=t_factor(dof), group="chute", size_sensitive=True,
-                   note=f"transient {r.transient:g}, window {len(r.u) * r.dt:g} sqrt(R/g); "
-                        f"<u> = {um:.2f} sqrt(gR) (seed 1); drifts of seeds 1-{len(rs)}: "
-                        f"{per}" + verdict, seconds=r.seconds)
+    return compare(
+        f"chute steady ({closure})",
+        "<u> drift, 2nd - 1st half / <u>",
+        d,
+        se,
+        0.0,
+        "steady state",
+        allowance=0.0,
+        n_particles=r.n,
+        why="none",
+        k_sigma=t_factor(dof),
+        group="chute",
+        size_sensitive=True,
+        note=f"transient {r.transient:g}, window {len(r.u) * r.dt:g} sqrt(R/g); "
+        f"<u> = {um:.2f} sqrt(gR) (seed 1); drifts of seeds 1-{len(rs)}: "
+        f"{per}" + verdict,
+        seconds=r.seconds,
+    )
 
 
 def check_wall_impulse_ratio(quick: bool = True, closure: str = "A") -> CheckResult:
@@ -319,11 +354,22 @@ def check_wall_impulse_ratio(quick: bool = True, closure: str = "A") -> CheckRes
     r = chute_run(quick, closure=closure)
     ratio, se = ratio_stderr(-r.px, r.py)
     ref = math.tan(math.radians(r.angle))
-    return compare(f"wall |F_x|/F_y ({closure})", "tangential / normal wall impulse rate",
-                   ratio, se, ref, "momentum balance: tan a", allowance=0.0, n_particles=r.n,
-                   why="exact if steady", group="chute", size_sensitive=True,
-                   note=f"30 deg, L={r.length:g} R, Type {closure}; " + _drift_note(r)
-                   + _measure_note(r, "wall_impulse_ratio", ref))
+    return compare(
+        f"wall |F_x|/F_y ({closure})",
+        "tangential / normal wall impulse rate",
+        ratio,
+        se,
+        ref,
+        "momentum balance: tan a",
+        allowance=0.0,
+        n_particles=r.n,
+        why="exact if steady",
+        group="chute",
+        size_sensitive=True,
+        note=f"30 deg, L={r.length:g} R, Type {closure}; "
+        + _drift_note(r)
+        + _measure_note(r, "wall_impulse_ratio", ref),
+    )
 
 
 def check_wall_normal_rate(quick: bool = True, closure: str = "A") -> CheckResult:
@@ -331,12 +377,21 @@ def check_wall_normal_rate(quick: bool = True, closure: str = "A") -> CheckResul
     r = chute_run(quick, closure=closure)
     fy = r.py / r.dt / r.length
     ref = r.n * math.cos(math.radians(r.angle)) / r.length
-    return compare(f"wall F_y/L ({closure})", "normal wall impulse rate per length (m g/R)",
-                   float(fy.mean()), blocking_stderr(fy), ref,
-                   "momentum: N m g cos a/L", allowance=0.0,
-                   n_particles=r.n, why="exact if steady", group="chute",
-                   size_sensitive=True, note="force per length in m g / R (= pi rho_p g R)"
-                   + _measure_note(r, "wall_normal_impulse_rate", ref))
+    return compare(
+        f"wall F_y/L ({closure})",
+        "normal wall impulse rate per length (m g/R)",
+        float(fy.mean()),
+        blocking_stderr(fy),
+        ref,
+        "momentum: N m g cos a/L",
+        allowance=0.0,
+        n_particles=r.n,
+        why="exact if steady",
+        group="chute",
+        size_sensitive=True,
+        note="force per length in m g / R (= pi rho_p g R)"
+        + _measure_note(r, "wall_normal_impulse_rate", ref),
+    )
 
 
 def check_dissipation(quick: bool = True, closure: str = "A") -> CheckResult:
@@ -346,11 +401,21 @@ def check_dissipation(quick: bool = True, closure: str = "A") -> CheckResult:
     a = math.radians(r.angle)
     pg = r.n * (math.sin(a) * r.u - math.cos(a) * r.v) * r.dt
     ratio, se = ratio_stderr(r.de, pg)
-    return compare(f"dissipation/gravity ({closure})", "D / (N m g . <v>)", ratio, se, 1.0,
-                   "energy balance", allowance=0.0, n_particles=r.n,
-                   why="exact if steady", group="chute", size_sensitive=True,
-                   note=f"gravity power {pg.sum() / (len(pg) * r.dt):.1f} m g^1.5 R^0.5"
-                   + _measure_note(r, "dissipation_rate", float(pg.sum() / (len(pg) * r.dt))))
+    return compare(
+        f"dissipation/gravity ({closure})",
+        "D / (N m g . <v>)",
+        ratio,
+        se,
+        1.0,
+        "energy balance",
+        allowance=0.0,
+        n_particles=r.n,
+        why="exact if steady",
+        group="chute",
+        size_sensitive=True,
+        note=f"gravity power {pg.sum() / (len(pg) * r.dt):.1f} m g^1.5 R^0.5"
+        + _measure_note(r, "dissipation_rate", float(pg.sum() / (len(pg) * r.dt))),
+    )
 
 
 # --------------------------------------------------------------------------- measure
@@ -390,17 +455,36 @@ def check_overburden(quick: bool = True, closure: str = "A") -> CheckResult:
     name, q = f"sigma_yy/overburden ({closure})", "bulk sum sigma_yy / sum P"
     src = "momentum balance"
     if r.profiles is None:
-        return skipped(name, q, r.measure_error, source=src, reference=1.0,
-                       n_particles=r.n, group="chute", size_sensitive=True)
+        return skipped(
+            name,
+            q,
+            r.measure_error,
+            source=src,
+            reference=1.0,
+            n_particles=r.n,
+            group="chute",
+            size_sensitive=True,
+        )
     pr = r.profiles
     m = _bulk(pr)
     syy, p = pr["sigma_yy"][m], pr["P"][m]
     ratio = float(np.sum(syy) / np.sum(p))
     err = np.hypot(pr["sigma_yy_err"][m], ratio * pr["P_err"][m])
     se = float(np.sqrt(_corr_strips(pr) * np.sum(err**2)) / np.sum(p))
-    return compare(name, q, ratio, se, 1.0, src, allowance=0.02, n_particles=r.n,
-                   why="2%: strip discretisation", group="chute", size_sensitive=True,
-                   note=f"via granflow.measure, {int(m.sum())} bulk strips")
+    return compare(
+        name,
+        q,
+        ratio,
+        se,
+        1.0,
+        src,
+        allowance=0.02,
+        n_particles=r.n,
+        why="2%: strip discretisation",
+        group="chute",
+        size_sensitive=True,
+        note=f"via granflow.measure, {int(m.sum())} bulk strips",
+    )
 
 
 def check_stress_ratio(quick: bool = True, closure: str = "A") -> CheckResult:
@@ -412,14 +496,33 @@ def check_stress_ratio(quick: bool = True, closure: str = "A") -> CheckResult:
     ref = math.tan(math.radians(r.angle))
     src = "momentum balance: tan a"
     if r.profiles is None:
-        return skipped(name, q, r.measure_error, source=src, reference=ref,
-                       n_particles=r.n, group="chute", size_sensitive=True)
+        return skipped(
+            name,
+            q,
+            r.measure_error,
+            source=src,
+            reference=ref,
+            n_particles=r.n,
+            group="chute",
+            size_sensitive=True,
+        )
     pr = r.profiles
     m = _bulk(pr)
     sxy, syy = np.abs(pr["sigma_xy"][m]), pr["sigma_yy"][m]
     ratio = float(np.sum(sxy) / np.sum(syy))
     err = np.hypot(pr["sigma_xy_err"][m], ratio * pr["sigma_yy_err"][m])
     se = float(np.sqrt(_corr_strips(pr) * np.sum(err**2)) / np.sum(syy))
-    return compare(name, q, ratio, se, ref, src, allowance=0.02 * ref, n_particles=r.n,
-                   why="2%: strip discretisation", group="chute", size_sensitive=True,
-                   note=f"via granflow.measure, {int(m.sum())} bulk strips")
+    return compare(
+        name,
+        q,
+        ratio,
+        se,
+        ref,
+        src,
+        allowance=0.02 * ref,
+        n_particles=r.n,
+        why="2%: strip discretisation",
+        group="chute",
+        size_sensitive=True,
+        note=f"via granflow.measure, {int(m.sum())} bulk strips",
+    )

@@ -59,8 +59,7 @@ def _sizes(table: dict, quick: bool) -> CoolSizes:
     sz = table[quick]
     if quick or full_scale() == 1.0:
         return sz
-    return CoolSizes(sz.n_side, max(4, math.ceil(sz.replicas * full_scale())),
-                     sz.eq_per_particle)
+    return CoolSizes(sz.n_side, max(4, math.ceil(sz.replicas * full_scale())), sz.eq_per_particle)
 
 
 class _DissipationLog:
@@ -148,8 +147,9 @@ def _haff_runs(sz: CoolSizes, s_rate: float) -> tuple[HaffRun, ...]:
         w0 = _time.perf_counter()
         sim0, omega0 = _equilibrated(sz.n_side, NU_COOL, -1.0, seed, sz.eq_per_particle)
         n = sim0.state.n
-        sim = Simulation(box_config(sz.n_side, NU_COOL, e=E_COOL, b=-1.0, seed=seed),
-                         state=sim0.state.copy())
+        sim = Simulation(
+            box_config(sz.n_side, NU_COOL, e=E_COOL, b=-1.0, seed=seed), state=sim0.state.copy()
+        )
         k0, _ = peculiar_kinetic(sim)
         t_start = sim.state.time
         log = sim.attach(_DissipationLog())
@@ -181,10 +181,17 @@ def _haff_runs(sz: CoolSizes, s_rate: float) -> tuple[HaffRun, ...]:
         x = (de / (2.0 * t_local))[:m]
         T0 = k0 / (n - 1)
         T_h = float(theory.haff_temperature(t0h, T0, E_COOL, omega0))
-        out.append(HaffRun(n=n, rate=float(x.mean()), rate_se=blocking_stderr(x),
-                           t_ratio=t_loc0 / T_h, omega0=omega0,
-                           omega_ratio=om_late / (omega0 * math.sqrt(t_mid / T0)),
-                           seconds=_time.perf_counter() - w0))
+        out.append(
+            HaffRun(
+                n=n,
+                rate=float(x.mean()),
+                rate_se=blocking_stderr(x),
+                t_ratio=t_loc0 / T_h,
+                omega0=omega0,
+                omega_ratio=om_late / (omega0 * math.sqrt(t_mid / T0)),
+                seconds=_time.perf_counter() - w0,
+            )
+        )
     return tuple(out)
 
 
@@ -208,12 +215,21 @@ def check_haff_per_collision(quick: bool = True) -> CheckResult:
     runs = haff_runs(quick)
     v, se = _replica_mean([r.rate for r in runs])
     ref = (1.0 - E_COOL**2) / 2.0
-    return compare("Haff rate per collision", "-d ln T/ds (smooth, e=0.9, s<=10)", v, se, ref,
-                   "Haff 1983: (1-e^2)/2",
-                   allowance=0.015 * ref, n_particles=runs[0].n, why="1.5%: a2, correlations",
-                   note=f"nu={NU_COOL}, {len(runs)} replicas, elastic Maxwellian start",
-                   size_sensitive=True, group="cooling",
-                   seconds=sum(r.seconds for r in runs))
+    return compare(
+        "Haff rate per collision",
+        "-d ln T/ds (smooth, e=0.9, s<=10)",
+        v,
+        se,
+        ref,
+        "Haff 1983: (1-e^2)/2",
+        allowance=0.015 * ref,
+        n_particles=runs[0].n,
+        why="1.5%: a2, correlations",
+        note=f"nu={NU_COOL}, {len(runs)} replicas, elastic Maxwellian start",
+        size_sensitive=True,
+        group="cooling",
+        seconds=sum(r.seconds for r in runs),
+    )
 
 
 def check_haff_time(quick: bool = True) -> CheckResult:
@@ -226,12 +242,20 @@ def check_haff_time(quick: bool = True) -> CheckResult:
     runs = haff_runs(quick)
     v, se = _replica_mean([r.t_ratio for r in runs])
     om, _ = _replica_mean([r.omega_ratio for r in runs])
-    return compare("Haff T(t0)/T_Haff", "T(t0) / T0 (1+t0/t0)^-2 (smooth, e=0.9)", v, se, 1.0,
-                   "Haff 1983: T0/(1+t/t0)^2",
-                   allowance=0.03, n_particles=runs[0].n,
-                   why="3%: a2, correlations, collision frequency",
-                   note=f"omega(t0)/(omega0 sqrt(T/T0)) = {om:.4f}; {len(runs)} replicas",
-                   size_sensitive=True, group="cooling")
+    return compare(
+        "Haff T(t0)/T_Haff",
+        "T(t0) / T0 (1+t0/t0)^-2 (smooth, e=0.9)",
+        v,
+        se,
+        1.0,
+        "Haff 1983: T0/(1+t/t0)^2",
+        allowance=0.03,
+        n_particles=runs[0].n,
+        why="3%: a2, correlations, collision frequency",
+        note=f"omega(t0)/(omega0 sqrt(T/T0)) = {om:.4f}; {len(runs)} replicas",
+        size_sensitive=True,
+        group="cooling",
+    )
 
 
 # --------------------------------------------------------------------------- rough
@@ -245,8 +269,7 @@ class RoughRun:
     seconds: float
 
 
-def rough_runs(b: float, quick: bool, s_max: float = 16.0, ds: float = 1.0
-               ) -> tuple[RoughRun, ...]:
+def rough_runs(b: float, quick: bool, s_max: float = 16.0, ds: float = 1.0) -> tuple[RoughRun, ...]:
     return _rough_runs(b, _sizes(ROUGH_SIZES, quick), s_max, ds)
 
 
@@ -261,8 +284,9 @@ def _rough_runs(b: float, sz: CoolSizes, s_max: float, ds: float) -> tuple[Rough
         w0 = _time.perf_counter()
         sim0, _ = _equilibrated(sz.n_side, NU_COOL, 1.0, seed, sz.eq_per_particle)
         n = sim0.state.n
-        sim = Simulation(box_config(sz.n_side, NU_COOL, e=E_COOL, b=b, seed=seed),
-                         state=sim0.state.copy())
+        sim = Simulation(
+            box_config(sz.n_side, NU_COOL, e=E_COOL, b=b, seed=seed), state=sim0.state.copy()
+        )
         p0 = sim.counters["pair_collisions"]
         s_list, tl, tg, tr = [], [], [], []
         for sk in grid:
@@ -272,20 +296,30 @@ def _rough_runs(b: float, sz: CoolSizes, s_max: float, ds: float) -> tuple[Rough
             tl.append(local_temperature(sim, m_cells))
             tg.append(k_tr / (n - 1))
             tr.append(2.0 * k_rot / n)
-        out.append(RoughRun(n=n, s=np.array(s_list), t_tr=np.array(tl), t_tr_global=np.array(tg),
-                            t_rot=np.array(tr), seconds=_time.perf_counter() - w0))
+        out.append(
+            RoughRun(
+                n=n,
+                s=np.array(s_list),
+                t_tr=np.array(tl),
+                t_tr_global=np.array(tg),
+                t_rot=np.array(tr),
+                seconds=_time.perf_counter() - w0,
+            )
+        )
     return tuple(out)
 
 
 def _theory_curves(run: RoughRun, b: float) -> tuple[np.ndarray, np.ndarray]:
     """HZ temperatures at the run's s grid from its own measured start (global T at s = 0:
     the state is homogeneous then, and the local estimate has more noise)."""
-    return theory.rough_disk_temperatures_vs_collisions(run.s, run.t_tr_global[0], run.t_rot[0],
-                                                        E_COOL, b)
+    return theory.rough_disk_temperatures_vs_collisions(
+        run.s, run.t_tr_global[0], run.t_rot[0], E_COOL, b
+    )
 
 
-def check_rough_hcs_ratio(quick: bool = True, b: float = B_HCS,
-                          window: tuple[float, float] = (10.0, 16.0)) -> CheckResult:
+def check_rough_hcs_ratio(
+    quick: bool = True, b: float = B_HCS, window: tuple[float, float] = (10.0, 16.0)
+) -> CheckResult:
     """Rough inelastic disks approach the homogeneous-cooling-state ratio
     ``T_rot/T_tr = [(A - 2C) + sqrt((A - 2C)^2 + 8 B^2)] / (2 B)``
     (granflow.theory.rough_disk_hcs_ratio, the 2D two-temperature theory; temperatures
@@ -306,12 +340,22 @@ def check_rough_hcs_ratio(quick: bool = True, b: float = B_HCS,
     v, se = _replica_mean(vals)
     ref = float(theory.rough_disk_hcs_ratio(E_COOL, b))
     transient = abs(float(np.mean(trans)) - ref)
-    return compare(f"HCS T_rot/T_tr (b={b:g})", f"T_rot/T_tr, s in [{window[0]:g},{window[1]:g}]",
-                   v, se, ref, HZ, allowance=0.03 * ref + transient, n_particles=runs[0].n,
-                   why=f"3% mean field + {transient:.4f} transient",
-                   note=f"e={E_COOL}, nu={NU_COOL}, {len(runs)} replicas, local T_tr "
-                        f"({int(math.sqrt(runs[0].n) / 4)}^2 cells)",
-                   size_sensitive=True, group="cooling", seconds=sum(r.seconds for r in runs))
+    return compare(
+        f"HCS T_rot/T_tr (b={b:g})",
+        f"T_rot/T_tr, s in [{window[0]:g},{window[1]:g}]",
+        v,
+        se,
+        ref,
+        HZ,
+        allowance=0.03 * ref + transient,
+        n_particles=runs[0].n,
+        why=f"3% mean field + {transient:.4f} transient",
+        note=f"e={E_COOL}, nu={NU_COOL}, {len(runs)} replicas, local T_tr "
+        f"({int(math.sqrt(runs[0].n) / 4)}^2 cells)",
+        size_sensitive=True,
+        group="cooling",
+        seconds=sum(r.seconds for r in runs),
+    )
 
 
 def _evolution(which: str, quick: bool, b: float, s_end: float) -> CheckResult:
@@ -334,18 +378,27 @@ def _evolution(which: str, quick: bool, b: float, s_end: float) -> CheckResult:
     label = "T_tr(local)" if which == "tr" else "T_rot"
     return CheckResult(
         name=f"HZ {label}(s) (b={b:g})",
-        quantity=f"max_s |{label}/theory - 1|, s <= {s_end:g}", reference=0.0,
-        source=HZ + ", expm(Ms)", value=worst,
-        stderr=float(se[k]), tolerance="|worst|≤0.03+3σ", basis="3% mean field",
-        passed=bool(ok), n_particles=runs[0].n, allowance=allowance, size_sensitive=True,
+        quantity=f"max_s |{label}/theory - 1|, s <= {s_end:g}",
+        reference=0.0,
+        source=HZ + ", expm(Ms)",
+        value=worst,
+        stderr=float(se[k]),
+        tolerance="|worst|≤0.03+3σ",
+        basis="3% mean field",
+        passed=bool(ok),
+        n_particles=runs[0].n,
+        allowance=allowance,
+        size_sensitive=True,
         group="cooling",
         note=f"worst at s={s[m][k]:.0f}; T_tr falls to "
-             f"{float(np.mean([r.t_tr[m][-1] / r.t_tr[0] for r in runs])):.2f} T0; "
-             f"{len(runs)} replicas")
+        f"{float(np.mean([r.t_tr[m][-1] / r.t_tr[0] for r in runs])):.2f} T0; "
+        f"{len(runs)} replicas",
+    )
 
 
-def check_rough_evolution_tr(quick: bool = True, b: float = B_EVOL, s_end: float = 10.0
-                             ) -> CheckResult:
+def check_rough_evolution_tr(
+    quick: bool = True, b: float = B_EVOL, s_end: float = 10.0
+) -> CheckResult:
     """The whole T_tr(s) against the theory's closed form
     ``expm(M s) (T_tr0, T_rot0)`` (granflow.theory.rough_disk_temperatures_vs_collisions),
     from equipartition, for s <= 10 (before the shear instability): the largest relative
@@ -354,7 +407,8 @@ def check_rough_evolution_tr(quick: bool = True, b: float = B_EVOL, s_end: float
     return _evolution("tr", quick, b, s_end)
 
 
-def check_rough_evolution_rot(quick: bool = True, b: float = B_EVOL, s_end: float = 10.0
-                              ) -> CheckResult:
+def check_rough_evolution_rot(
+    quick: bool = True, b: float = B_EVOL, s_end: float = 10.0
+) -> CheckResult:
     """As :func:`check_rough_evolution_tr`, for T_rot(s)."""
     return _evolution("rot", quick, b, s_end)

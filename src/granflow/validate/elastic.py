@@ -45,17 +45,22 @@ class BoxSizes:
     replica_meas: float = 500.0
 
 
-SIZES = {True: BoxSizes(32, 200.0, 2000.0),
-         False: BoxSizes(64, 300.0, 2000.0, replica_meas=800.0)}
+SIZES = {True: BoxSizes(32, 200.0, 2000.0), False: BoxSizes(64, 300.0, 2000.0, replica_meas=800.0)}
 
 
 def _run(nu: float, quick: bool, b: float = -1.0):
     s = SIZES[quick]
     f = 1.0 if quick else full_scale()
-    return elastic_box_run(s.n_side, float(nu), b=b, seed=1,
-                           eq_per_particle=s.eq_per_particle,
-                           meas_per_particle=s.meas_per_particle * f, n_bins=s.n_bins,
-                           n_snap=s.n_snap)
+    return elastic_box_run(
+        s.n_side,
+        float(nu),
+        b=b,
+        seed=1,
+        eq_per_particle=s.eq_per_particle,
+        meas_per_particle=s.meas_per_particle * f,
+        n_bins=s.n_bins,
+        n_snap=s.n_snap,
+    )
 
 
 @dataclass(frozen=True)
@@ -72,15 +77,22 @@ class Replica:
 
 
 @lru_cache(maxsize=64)
-def _replica(n_side: int, nu: float, b: float, seed: int, eq: float, meas: float,
-             n_snap: int) -> Replica:
-    r = elastic_box_run.__wrapped__(n_side, nu, b=b, seed=seed, eq_per_particle=eq,
-                                    meas_per_particle=meas, n_snap=n_snap)
+def _replica(
+    n_side: int, nu: float, b: float, seed: int, eq: float, meas: float, n_snap: int
+) -> Replica:
+    r = elastic_box_run.__wrapped__(
+        n_side, nu, b=b, seed=seed, eq_per_particle=eq, meas_per_particle=meas, n_snap=n_snap
+    )
     k = snapshot_kurtosis(_pooled_components(r))
-    return Replica(n=r.n, seed=seed, kurtosis=float(k.mean()),
-                   kurtosis_blocking=blocking_stderr(k),
-                   t_rot=float(np.mean(2.0 * r.k_rot / r.n)),
-                   t_tr=float(np.mean(r.k_tr / (r.n - 1))), seconds=r.seconds)
+    return Replica(
+        n=r.n,
+        seed=seed,
+        kurtosis=float(k.mean()),
+        kurtosis_blocking=blocking_stderr(k),
+        t_rot=float(np.mean(2.0 * r.k_rot / r.n)),
+        t_tr=float(np.mean(r.k_tr / (r.n - 1))),
+        seconds=r.seconds,
+    )
 
 
 def replicas(nu: float, quick: bool = True, b: float = -1.0) -> list[Replica]:
@@ -88,8 +100,12 @@ def replicas(nu: float, quick: bool = True, b: float = -1.0) -> list[Replica]:
     checks: seeds 1..``replicas`` of :data:`SIZES`, memoized."""
     s = SIZES[quick]
     f = 1.0 if quick else full_scale()
-    return [_replica(s.n_side, float(nu), float(b), seed, s.eq_per_particle,
-                     s.replica_meas * f, s.n_snap) for seed in range(1, s.replicas + 1)]
+    return [
+        _replica(
+            s.n_side, float(nu), float(b), seed, s.eq_per_particle, s.replica_meas * f, s.n_snap
+        )
+        for seed in range(1, s.replicas + 1)
+    ]
 
 
 def _finite_size_allowance(n: int) -> float:
@@ -119,15 +135,30 @@ def check_compressibility(nu: float, quick: bool = True) -> CheckResult:
     kT = r.kT
     z1 = 1.0 + r.virial[:h].mean() / (2.0 * r.dt_bin * r.n * kT)
     z2 = 1.0 + r.virial[h:].mean() / (2.0 * r.dt_bin * r.n * kT)
-    note = (f"e=1 b=-1, {r.eq_collisions / r.n * 2:.0f} coll/particle equilibration, "
-            f"{r.count.sum() * 2 / r.n:.0f} measured; halves {z1:.4f} / {z2:.4f}")
+    note = (
+        f"e=1 b=-1, {r.eq_collisions / r.n * 2:.0f} coll/particle equilibration, "
+        f"{r.count.sum() * 2 / r.n:.0f} measured; halves {z1:.4f} / {z2:.4f}"
+    )
     if nu >= 0.65:
-        note += ("; nu >= 0.65 is near the liquid-hexatic transition (~0.70): slow "
-                 "structural relaxation, blocking error covers it")
-    return compare(f"Z(nu={nu:g})", "compressibility factor PA/NkT", z, se, ref, KR,
-                   allowance=_finite_size_allowance(r.n) * ref, n_particles=r.n,
-                   why="0.15% EOS + 1/N finite size", note=note, size_sensitive=True,
-                   group="elastic box", seconds=r.seconds)
+        note += (
+            "; nu >= 0.65 is near the liquid-hexatic transition (~0.70): slow "
+            "structural relaxation, blocking error covers it"
+        )
+    return compare(
+        f"Z(nu={nu:g})",
+        "compressibility factor PA/NkT",
+        z,
+        se,
+        ref,
+        KR,
+        allowance=_finite_size_allowance(r.n) * ref,
+        n_particles=r.n,
+        why="0.15% EOS + 1/N finite size",
+        note=note,
+        size_sensitive=True,
+        group="elastic box",
+        seconds=r.seconds,
+    )
 
 
 def check_collision_frequency(nu: float, quick: bool = True) -> CheckResult:
@@ -136,14 +167,24 @@ def check_collision_frequency(nu: float, quick: bool = True) -> CheckResult:
     r = _run(nu, quick)
     kT = r.kT
     om = 2.0 * r.count / (r.n * r.dt_bin)
-    ref = float(theory.enskog_collision_frequency(r.n / r.area, 2.0, kT,
-                                                  theory.kolafa_rottner_g2(nu)))
-    return compare(f"omega(nu={nu:g})", "collisions per particle per time", float(om.mean()),
-                   blocking_stderr(om), ref,
-                   "Enskog, g2 of " + KR,
-                   allowance=_finite_size_allowance(r.n) * ref, n_particles=r.n,
-                   why="0.15% g2 + 1/N finite size", size_sensitive=True,
-                   group="elastic box", note=f"kT/m = {kT:.4g}", seconds=0.0)
+    ref = float(
+        theory.enskog_collision_frequency(r.n / r.area, 2.0, kT, theory.kolafa_rottner_g2(nu))
+    )
+    return compare(
+        f"omega(nu={nu:g})",
+        "collisions per particle per time",
+        float(om.mean()),
+        blocking_stderr(om),
+        ref,
+        "Enskog, g2 of " + KR,
+        allowance=_finite_size_allowance(r.n) * ref,
+        n_particles=r.n,
+        why="0.15% g2 + 1/N finite size",
+        size_sensitive=True,
+        group="elastic box",
+        note=f"kT/m = {kT:.4g}",
+        seconds=0.0,
+    )
 
 
 def _pooled_components(r) -> np.ndarray:
@@ -181,12 +222,21 @@ def check_maxwell_ks(nu: float, quick: bool = True, alpha: float = 1e-3) -> Chec
     d, p, n, r = maxwell_ks(nu, quick)
     dcrit = math.sqrt(-0.5 * math.log(alpha / 2.0)) / math.sqrt(n)
     return CheckResult(
-        name=f"Maxwell KS(nu={nu:g})", quantity="KS distance of u, v to N(0, kT/m)",
-        reference=0.0, source="2D Maxwell, T measured", value=d, stderr=math.nan,
-        tolerance=f"p>={alpha:g} (p={p:.2g})", passed=bool(p >= alpha),
-        n_particles=r.n, basis=f"KS critical distance {dcrit:.2g}",
+        name=f"Maxwell KS(nu={nu:g})",
+        quantity="KS distance of u, v to N(0, kT/m)",
+        reference=0.0,
+        source="2D Maxwell, T measured",
+        value=d,
+        stderr=math.nan,
+        tolerance=f"p>={alpha:g} (p={p:.2g})",
+        passed=bool(p >= alpha),
+        n_particles=r.n,
+        basis=f"KS critical distance {dcrit:.2g}",
         note=f"p = {p:.3g}; {n} components from {len(r.snap_vel)} snapshots",
-        allowance=dcrit, group="elastic box", size_sensitive=False)
+        allowance=dcrit,
+        group="elastic box",
+        size_sensitive=False,
+    )
 
 
 def check_maxwell_kurtosis(nu: float, quick: bool = True) -> CheckResult:
@@ -213,12 +263,23 @@ def check_maxwell_kurtosis(nu: float, quick: bool = True) -> CheckResult:
     mean, se, dof = replica_mean([r.kurtosis for r in rs])
     ref = -3.0 / n
     per = ", ".join(f"{r.kurtosis:+.4f}" for r in rs)
-    return compare(f"kurtosis(nu={nu:g})", "excess kurtosis of u, v", mean, se, ref,
-                   "Maxwell, -3/N microcanon.", allowance=0.0, n_particles=n, why="exact",
-                   k_sigma=t_factor(dof), group="elastic box", size_sensitive=True,
-                   note=f"{len(rs)} replicas (seed 1..{len(rs)}): {per}; error from their "
-                        f"spread (a run's blocking error {rs[0].kurtosis_blocking:.2g})",
-                   seconds=sum(r.seconds for r in rs))
+    return compare(
+        f"kurtosis(nu={nu:g})",
+        "excess kurtosis of u, v",
+        mean,
+        se,
+        ref,
+        "Maxwell, -3/N microcanon.",
+        allowance=0.0,
+        n_particles=n,
+        why="exact",
+        k_sigma=t_factor(dof),
+        group="elastic box",
+        size_sensitive=True,
+        note=f"{len(rs)} replicas (seed 1..{len(rs)}): {per}; error from their "
+        f"spread (a run's blocking error {rs[0].kurtosis_blocking:.2g})",
+        seconds=sum(r.seconds for r in rs),
+    )
 
 
 def check_equipartition(quick: bool = True, nu: float = NU_ROUGH) -> CheckResult:
@@ -239,8 +300,18 @@ def check_equipartition(quick: bool = True, nu: float = NU_ROUGH) -> CheckResult
     n = rs[0].n
     mean, se, dof = replica_mean([r.t_rot / r.t_tr for r in rs])
     per = ", ".join(f"{r.t_rot / r.t_tr:.4f}" for r in rs)
-    return compare("T_rot/T_tr (b=+1)", "rotational / translational temperature",
-                   mean, se, 1.0, "equipartition", allowance=0.0,
-                   n_particles=n, why="exact", k_sigma=t_factor(dof), group="elastic box",
-                   note=f"nu={nu:g}, e=1, b=+1; {len(rs)} replicas: {per}",
-                   seconds=sum(r.seconds for r in rs))
+    return compare(
+        "T_rot/T_tr (b=+1)",
+        "rotational / translational temperature",
+        mean,
+        se,
+        1.0,
+        "equipartition",
+        allowance=0.0,
+        n_particles=n,
+        why="exact",
+        k_sigma=t_factor(dof),
+        group="elastic box",
+        note=f"nu={nu:g}, e=1, b=+1; {len(rs)} replicas: {per}",
+        seconds=sum(r.seconds for r in rs),
+    )

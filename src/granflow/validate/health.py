@@ -41,11 +41,20 @@ def check_no_overlap(quick: bool = True, events: int = 100_000) -> CheckResult:
         worst = float(sim.engine.diag[L.D_MAX_OVERLAP])
         note = f"run stopped: {err}; "
     worst = max(worst, 0.0)
-    r = compare("no overlap", "largest overlap in debug mode (R)", worst, 0.0, 0.0,
-                "hard disks", allowance=OVERLAP_TOL, n_particles=sim.state.n,
-                why="round-off", group="health",
-                note=note + f"base case, {sim.counters['events']} events checked",
-                seconds=_time.perf_counter() - w0)
+    r = compare(
+        "no overlap",
+        "largest overlap in debug mode (R)",
+        worst,
+        0.0,
+        0.0,
+        "hard disks",
+        allowance=OVERLAP_TOL,
+        n_particles=sim.state.n,
+        why="round-off",
+        group="health",
+        note=note + f"base case, {sim.counters['events']} events checked",
+        seconds=_time.perf_counter() - w0,
+    )
     return r
 
 
@@ -60,16 +69,34 @@ def check_energy_conservation(quick: bool = True, b: float = 1.0) -> CheckResult
     sim.run(collisions=coll)
     e1 = sum(sim.state.kinetic_energy())
     rel = abs(e1 - e0) / e0
-    return compare(f"energy (e=1, b={b:+g})", "|dE|/E after the run", rel, 0.0, 0.0,
-                   "elastic: E conserved", allowance=ENERGY_TOL,
-                   n_particles=sim.state.n, why="round-off", group="health",
-                   note=f"nu=0.5, {coll} collisions", seconds=_time.perf_counter() - w0)
+    return compare(
+        f"energy (e=1, b={b:+g})",
+        "|dE|/E after the run",
+        rel,
+        0.0,
+        0.0,
+        "elastic: E conserved",
+        allowance=ENERGY_TOL,
+        n_particles=sim.state.n,
+        why="round-off",
+        group="health",
+        note=f"nu=0.5, {coll} collisions",
+        seconds=_time.perf_counter() - w0,
+    )
 
 
 def _fingerprint(sim: Simulation) -> dict[str, np.ndarray]:
     st = sim.state
-    return {"pos": st.pos, "vel": st.vel, "spin": st.spin, "tref": st.tref, "wrap": st.wrap,
-            "tag": st.tag, "clock": st.clock, "counters": sim.engine.counters}
+    return {
+        "pos": st.pos,
+        "vel": st.vel,
+        "spin": st.spin,
+        "tref": st.tref,
+        "wrap": st.wrap,
+        "tag": st.tag,
+        "clock": st.clock,
+        "counters": sim.engine.counters,
+    }
 
 
 def _differences(a: Simulation, b: Simulation) -> list[str]:
@@ -77,16 +104,35 @@ def _differences(a: Simulation, b: Simulation) -> list[str]:
     return [k for k in fa if not np.array_equal(fa[k], fb[k])]
 
 
-def _identical(a: Simulation, b: Simulation, w0: float, *, name: str, quantity: str,
-               source: str, basis: str, note: str) -> CheckResult:
+def _identical(
+    a: Simulation,
+    b: Simulation,
+    w0: float,
+    *,
+    name: str,
+    quantity: str,
+    source: str,
+    basis: str,
+    note: str,
+) -> CheckResult:
     """The check that runs ``a`` and ``b`` ended bit-identical: its value is the number of
     state arrays that differ (named in the note); ``w0`` is the check's start."""
     diff = _differences(a, b)
     return CheckResult(
-        name=name, quantity=quantity, reference=0.0, source=source, value=float(len(diff)),
-        stderr=math.nan, tolerance="bit-identical", passed=not diff, n_particles=a.state.n,
-        basis=basis, note=note + (f"; differ: {diff}" if diff else ""), group="health",
-        seconds=_time.perf_counter() - w0)
+        name=name,
+        quantity=quantity,
+        reference=0.0,
+        source=source,
+        value=float(len(diff)),
+        stderr=math.nan,
+        tolerance="bit-identical",
+        passed=not diff,
+        n_particles=a.state.n,
+        basis=basis,
+        note=note + (f"; differ: {diff}" if diff else ""),
+        group="health",
+        seconds=_time.perf_counter() - w0,
+    )
 
 
 class _Nop:
@@ -107,11 +153,16 @@ def check_determinism(quick: bool = True, collisions: int = 200_000) -> CheckRes
     a.run(collisions=collisions)
     b = Simulation(cfg)
     b.run(collisions=collisions)
-    return _identical(a, b, w0, name="determinism",
-                      quantity="arrays differing after two identical runs",
-                      source="same seed, same machine",
-                      basis="a run is a function of config and seed",
-                      note=f"base case, {collisions} collisions")
+    return _identical(
+        a,
+        b,
+        w0,
+        name="determinism",
+        quantity="arrays differing after two identical runs",
+        source="same seed, same machine",
+        basis="a run is a function of config and seed",
+        note=f"base case, {collisions} collisions",
+    )
 
 
 def check_observer_invariance(quick: bool = True, time: float = 200.0) -> CheckResult:
@@ -125,9 +176,13 @@ def check_observer_invariance(quick: bool = True, time: float = 200.0) -> CheckR
     b = Simulation(cfg)
     b.attach(_Nop(), Periodic(0.37))
     b.run(time=time)
-    return _identical(a, b, w0, name="observer invariance",
-                      quantity="arrays differing with/without an observer",
-                      source="architecture.md",
-                      basis="\"Observers never change the trajectory\"",
-                      note=f"box nu=0.5, time {time:g}: {a.collisions} vs {b.collisions} "
-                           "collisions")
+    return _identical(
+        a,
+        b,
+        w0,
+        name="observer invariance",
+        quantity="arrays differing with/without an observer",
+        source="architecture.md",
+        basis='"Observers never change the trajectory"',
+        note=f"box nu=0.5, time {time:g}: {a.collisions} vs {b.collisions} collisions",
+    )

@@ -72,10 +72,12 @@ class DropRun:
 def drop_config(e: float, v_min: float) -> Config:
     """A chute at angle 0 (gravity straight down), one disk, wall restitution e, Type A
     wall (no tangential effect: the disk has no spin or tangential velocity)."""
-    return Config(system={"kind": "chute", "angle": 0.0, "length": 10.0},
-                  initial={"rows": 1, "columns": 1},
-                  walls={"bottom": {"restitution": e, "closure": "A"}},
-                  engine={"v_min": v_min})
+    return Config(
+        system={"kind": "chute", "angle": 0.0, "length": 10.0},
+        initial={"rows": 1, "columns": 1},
+        walls={"bottom": {"restitution": e, "closure": "A"}},
+        engine={"v_min": v_min},
+    )
 
 
 @lru_cache(maxsize=16)
@@ -83,10 +85,16 @@ def drop_run(e: float, h: float, v_min: float) -> DropRun:
     w0 = _time.perf_counter()
     cfg = drop_config(e, v_min)
     r = cfg.particles.radius
-    st = State(pos=np.array([[5.0, r + h]]), vel=np.zeros((1, 2)), spin=np.zeros(1),
-               radius=np.array([r]), mass=np.array([cfg.particles.mass]),
-               inertia=np.array([cfg.particles.inertia_factor * cfg.particles.mass * r * r]),
-               box=cfg.box_size, gravity=gravity_vector(cfg))
+    st = State(
+        pos=np.array([[5.0, r + h]]),
+        vel=np.zeros((1, 2)),
+        spin=np.zeros(1),
+        radius=np.array([r]),
+        mass=np.array([cfg.particles.mass]),
+        inertia=np.array([cfg.particles.inertia_factor * cfg.particles.mass * r * r]),
+        box=cfg.box_size,
+        gravity=gravity_vector(cfg),
+    )
     g = -st.gravity[1]
     sim = Simulation(cfg, state=st)
     log = sim.attach(_WallLog())
@@ -100,9 +108,17 @@ def drop_run(e: float, h: float, v_min: float) -> DropRun:
     k = int(floor[0]) if len(floor) else len(t) - 1
     tau = np.diff(t[: k + 1])
     path = h + float(np.sum(g * tau**2 / 4.0))
-    return DropRun(e=e, h=h, v_min=v_min, t_first=float(t[0]), t_rest=float(t[k]), path=path,
-                   n_bounces=k + 1, x_drift=float(abs(sim.state.positions[0, 0] - 5.0)),
-                   seconds=_time.perf_counter() - w0)
+    return DropRun(
+        e=e,
+        h=h,
+        v_min=v_min,
+        t_first=float(t[0]),
+        t_rest=float(t[k]),
+        path=path,
+        n_bounces=k + 1,
+        x_drift=float(abs(sim.state.positions[0, 0] - 5.0)),
+        seconds=_time.perf_counter() - w0,
+    )
 
 
 def check_drop_time(case: int = 0, quick: bool = True) -> CheckResult:
@@ -111,12 +127,21 @@ def check_drop_time(case: int = 0, quick: bool = True) -> CheckResult:
     r = drop_run(e, h, vmin)
     ref = math.sqrt(2 * h) * (1 + e) / (1 - e)
     bound = 2 * vmin / (1 - e) + 1e-9 * ref
-    return compare(f"drop t_rest (e_w={e:g}, v_min={vmin:g})", "time to come to rest",
-                   r.t_rest, 0.0, ref, "sqrt(2h/g)(1+e)/(1-e)", allowance=bound,
-                   n_particles=1, why="collapse guard 2 v_min/(g(1-e))", group="wall",
-                   note=f"h={h:g}; {r.n_bounces} bounces; first contact at {r.t_first:.10f} "
-                        f"(exact {math.sqrt(2 * h):.10f}); x drift {r.x_drift:.1e}",
-                   seconds=r.seconds)
+    return compare(
+        f"drop t_rest (e_w={e:g}, v_min={vmin:g})",
+        "time to come to rest",
+        r.t_rest,
+        0.0,
+        ref,
+        "sqrt(2h/g)(1+e)/(1-e)",
+        allowance=bound,
+        n_particles=1,
+        why="collapse guard 2 v_min/(g(1-e))",
+        group="wall",
+        note=f"h={h:g}; {r.n_bounces} bounces; first contact at {r.t_first:.10f} "
+        f"(exact {math.sqrt(2 * h):.10f}); x drift {r.x_drift:.1e}",
+        seconds=r.seconds,
+    )
 
 
 def check_drop_path(case: int = 0, quick: bool = True) -> CheckResult:
@@ -125,7 +150,16 @@ def check_drop_path(case: int = 0, quick: bool = True) -> CheckResult:
     r = drop_run(e, h, vmin)
     ref = h * (1 + e * e) / (1 - e * e)
     bound = vmin**2 / (1 - e * e) + 1e-9 * ref
-    return compare(f"drop path (e_w={e:g}, v_min={vmin:g})", "path length to rest", r.path,
-                   0.0, ref, "h(1+e^2)/(1-e^2)", allowance=bound, n_particles=1,
-                   why="collapse guard v_min^2/(g(1-e^2))", group="wall",
-                   note=f"h={h:g}; from bounce times only")
+    return compare(
+        f"drop path (e_w={e:g}, v_min={vmin:g})",
+        "path length to rest",
+        r.path,
+        0.0,
+        ref,
+        "h(1+e^2)/(1-e^2)",
+        allowance=bound,
+        n_particles=1,
+        why="collapse guard v_min^2/(g(1-e^2))",
+        group="wall",
+        note=f"h={h:g}; from bounce times only",
+    )

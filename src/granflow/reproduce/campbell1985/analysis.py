@@ -68,8 +68,10 @@ def metrics(p2: Profile) -> dict[str, tuple[float, float]]:
         out["shear_wall"] = nan
     w = np.where(np.isfinite(u) & (n > 0), n, 0.0)
     if w.sum() > 0:
-        out["u_mean"] = (float((w @ np.nan_to_num(u)) / w.sum()),
-                         float(math.sqrt(((w / w.sum()) ** 2) @ np.nan_to_num(eu) ** 2)))
+        out["u_mean"] = (
+            float((w @ np.nan_to_num(u)) / w.sum()),
+            float(math.sqrt(((w / w.sum()) ** 2) @ np.nan_to_num(eu) ** 2)),
+        )
     else:
         out["u_mean"] = nan
     out["y_mass"] = (float((nu @ p2.y) / nu.sum()), 0.0) if nu.sum() > 0 else nan
@@ -186,15 +188,20 @@ def _mark_arrested(runs: list[Run], run_m: dict[int, dict[str, tuple[float, floa
         if v is not None and v < ARRESTED_FRACTION * top and r.state != "accelerating":
             r.summary["state_before_comparison"] = r.state
             r.summary["state"] = "arrested"
-            r.summary["error"] = (f"u_mean {v:.3g} vs {top:.3g} in another seed: a dense, "
-                                  "almost static state")
+            r.summary["error"] = (
+                f"u_mean {v:.3g} vs {top:.3g} in another seed: a dense, almost static state"
+            )
 
 
 class Analysis:
     """All cases of a reproduction directory ``out`` (runs under ``out/runs``)."""
 
-    def __init__(self, out: str | Path, runs: list[tuple[Case, int]] | None = None,
-                 chi: list[str] | None = None) -> None:
+    def __init__(
+        self,
+        out: str | Path,
+        runs: list[tuple[Case, int]] | None = None,
+        chi: list[str] | None = None,
+    ) -> None:
         self.out = Path(out)
         self.chi_runs = [_load_chi(self.out / "runs" / n) for n in (chi or [])]
         wanted = runs if runs is not None else [(c, s) for c in CASES for s in c.seeds]
@@ -210,16 +217,18 @@ class Analysis:
             k = float(c.config(1).particles.inertia_factor)
             # each seed's measures (2 R bins), once: for telling outcomes apart and for
             # the seed ranges
-            run_m = {id(r): metrics(coarsen(r.profile, 2.0, k)) for r in rs
-                     if r.profile is not None}
+            run_m = {
+                id(r): metrics(coarsen(r.profile, 2.0, k)) for r in rs if r.profile is not None
+            }
             _mark_arrested(rs, run_m)
             state, used = group_runs(rs)
             prof = combine(used)
             p1 = coarsen(prof, 1.0, k) if prof is not None else None
             p2 = coarsen(prof, 2.0, k) if prof is not None else None
             seed_m = [run_m[id(r)] for r in used]
-            self.cases[c.name] = CaseResult(c, rs, state, used, prof, p1, p2,
-                                            metrics(p2) if p2 is not None else {}, seed_m)
+            self.cases[c.name] = CaseResult(
+                c, rs, state, used, prof, p1, p2, metrics(p2) if p2 is not None else {}, seed_m
+            )
 
     def __getitem__(self, name: str) -> CaseResult:
         return self.cases[name]
@@ -244,15 +253,23 @@ class Analysis:
             for r in c.runs:
                 s = r.summary
                 tr = s.get("transient", {}) or {}
-                rows.append({
-                    "run": run_name(c.case, r.seed), "state": r.state, "verdict": r.verdict,
-                    "collisions": s.get("collisions"), "averaged": s.get("averaged_collisions"),
-                    "time": s.get("time"), "averaged_time": s.get("averaged_time"),
-                    "warmup_end": tr.get("collisions"),
-                    "steady_at_start": tr.get("steady_at_start"),
-                    "slip_ratio": s.get("slip_ratio"), "max_nu": s.get("max_solid_fraction"),
-                    "wall_seconds": s.get("wall_seconds"), "error": s.get("error", ""),
-                    "drift": (s.get("steady_state_detail") or {}).get("drift"),
-                    "verdict_source": s.get("verdict_source", "measure"),
-                })
+                rows.append(
+                    {
+                        "run": run_name(c.case, r.seed),
+                        "state": r.state,
+                        "verdict": r.verdict,
+                        "collisions": s.get("collisions"),
+                        "averaged": s.get("averaged_collisions"),
+                        "time": s.get("time"),
+                        "averaged_time": s.get("averaged_time"),
+                        "warmup_end": tr.get("collisions"),
+                        "steady_at_start": tr.get("steady_at_start"),
+                        "slip_ratio": s.get("slip_ratio"),
+                        "max_nu": s.get("max_solid_fraction"),
+                        "wall_seconds": s.get("wall_seconds"),
+                        "error": s.get("error", ""),
+                        "drift": (s.get("steady_state_detail") or {}).get("drift"),
+                        "verdict_source": s.get("verdict_source", "measure"),
+                    }
+                )
         return rows

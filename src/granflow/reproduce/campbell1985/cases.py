@@ -28,8 +28,16 @@ from typing import Any
 
 from ...config import Config
 
-__all__ = ["Case", "CASES", "case", "run_configs", "write_examples", "examples_dir",
-           "AVERAGE", "paper_config"]
+__all__ = [
+    "Case",
+    "CASES",
+    "case",
+    "run_configs",
+    "write_examples",
+    "examples_dir",
+    "AVERAGE",
+    "paper_config",
+]
 
 AVERAGE = 2_000_000  #: collisions averaged by a steady case (issue 5: >= 2e6)
 WARMUP_PER_40 = 5_000_000  #: warm-up budget for 40 disks
@@ -86,8 +94,11 @@ class Case:
         data["run"] = {"collisions": warm + avg}
         if self.protocol == "transient":
             data["run"]["time"] = PAPER_RUN_TIME
-        data["measure"] = {**data["measure"], "until_steady": self.protocol == "steady",
-                           "average_collisions": avg}
+        data["measure"] = {
+            **data["measure"],
+            "until_steady": self.protocol == "steady",
+            "average_collisions": avg,
+        }
         return data
 
     def config(self, seed: int, scale: float = 1.0) -> Config:
@@ -117,44 +128,108 @@ _SEEDS10 = tuple(range(1, 11))
 
 #: every case of the reproduction, in report order
 CASES: tuple[Case, ...] = (
-    Case("a30", "10x4, Type A, 30 deg, eps_p 0.6, eps_w 0.8, L = 10 R", _a(30.0),
-         figures=("2", "3", "4", "5", "7", "8"), note="the paper's base case (Fig. 3)"),
+    Case(
+        "a30",
+        "10x4, Type A, 30 deg, eps_p 0.6, eps_w 0.8, L = 10 R",
+        _a(30.0),
+        figures=("2", "3", "4", "5", "7", "8"),
+        note="the paper's base case (Fig. 3)",
+    ),
     Case("a20", "10x4, Type A, 20 deg, L = 10 R", _a(20.0), figures=("2", "5", "6")),
-    Case("a20_L10.5", "10x4, Type A, 20 deg, L = 10.5 R",
-         {"system": {"angle": 20.0, "length": 10.5}}, figures=("2", "5", "6"),
-         note="L = 10 R holds exactly five diameters and the 20 deg flow crystallizes into "
-              "rows spanning the period; the paper's L/R is 'about 10'"),
-    Case("a40", "10x4, Type A, 40 deg (paper's run length)", _a(40.0), seeds=_SEEDS10,
-         protocol="transient", figures=("2", "5")),
-    Case("a40_long", "10x4, Type A, 40 deg, run until steady (capped at 500,000 collisions)",
-         {**_a(40.0), "_long": (300_000, 200_000)}, seeds=(1,),
-         note="shows that the 40 deg flow keeps accelerating"),
-    Case("a30_ep0.4", "10x4, Type A, 30 deg, eps_p 0.4", _a(30.0, collisions={"restitution": 0.4}),
-         figures=("4", "7")),
-    Case("a30_ep0.8", "10x4, Type A, 30 deg, eps_p 0.8", _a(30.0, collisions={"restitution": 0.8}),
-         figures=("4", "7")),
-    Case("a30_ew0.6", "10x4, Type A, 30 deg, eps_w 0.6",
-         _a(30.0, walls={"bottom": {"restitution": 0.6}})),
-    Case("a30_ew1.0", "10x4, Type A, 30 deg, eps_w 1.0",
-         _a(30.0, walls={"bottom": {"restitution": 1.0}})),
+    Case(
+        "a20_L10.5",
+        "10x4, Type A, 20 deg, L = 10.5 R",
+        {"system": {"angle": 20.0, "length": 10.5}},
+        figures=("2", "5", "6"),
+        note="L = 10 R holds exactly five diameters and the 20 deg flow crystallizes into "
+        "rows spanning the period; the paper's L/R is 'about 10'",
+    ),
+    Case(
+        "a40",
+        "10x4, Type A, 40 deg (paper's run length)",
+        _a(40.0),
+        seeds=_SEEDS10,
+        protocol="transient",
+        figures=("2", "5"),
+    ),
+    Case(
+        "a40_long",
+        "10x4, Type A, 40 deg, run until steady (capped at 500,000 collisions)",
+        {**_a(40.0), "_long": (300_000, 200_000)},
+        seeds=(1,),
+        note="shows that the 40 deg flow keeps accelerating",
+    ),
+    Case(
+        "a30_ep0.4",
+        "10x4, Type A, 30 deg, eps_p 0.4",
+        _a(30.0, collisions={"restitution": 0.4}),
+        figures=("4", "7"),
+    ),
+    Case(
+        "a30_ep0.8",
+        "10x4, Type A, 30 deg, eps_p 0.8",
+        _a(30.0, collisions={"restitution": 0.8}),
+        figures=("4", "7"),
+    ),
+    Case(
+        "a30_ew0.6",
+        "10x4, Type A, 30 deg, eps_w 0.6",
+        _a(30.0, walls={"bottom": {"restitution": 0.6}}),
+    ),
+    Case(
+        "a30_ew1.0",
+        "10x4, Type A, 30 deg, eps_w 1.0",
+        _a(30.0, walls={"bottom": {"restitution": 1.0}}),
+    ),
     Case("a30_5x4", "5x4, Type A, 30 deg", _a(30.0, initial={"rows": 5}), figures=("4", "8")),
     Case("a30_13x4", "13x4, Type A, 30 deg", _a(30.0, initial={"rows": 13}), figures=("4", "8")),
-    Case("a40_5x4", "5x4, Type A, 40 deg (paper's run length)", _a(40.0, initial={"rows": 5}),
-         seeds=_SEEDS10, protocol="transient", figures=("9",)),
-    Case("b40_5x4", "5x4, Type B, 40 deg (paper's run length)",
-         _a(40.0, initial={"rows": 5}, walls={"bottom": {"closure": "B"}}), seeds=_SEEDS10,
-         protocol="transient", figures=("9",)),
-    Case("a40_4x4", "4x4, Type A, 40 deg (paper's run length)", _a(40.0, initial={"rows": 4}),
-         seeds=_SEEDS10, protocol="transient", figures=("10",)),
-    Case("b30", "10x4, Type B, 30 deg, L = 10 R", _a(30.0, walls={"bottom": {"closure": "B"}}),
-         figures=("11",)),
-    Case("b30_L10.5", "10x4, Type B, 30 deg, L = 10.5 R",
-         {"system": {"angle": 30.0, "length": 10.5}, "walls": {"bottom": {"closure": "B"}}},
-         figures=("11",), note="L = 10 R jams with the no-slip Type B wall"),
-    Case("a30_2L", "10x8, Type A, 30 deg, L = 20 R (2 L)",
-         {"system": {"angle": 30.0, "length": 20.0}, "initial": {"columns": 8}}),
-    Case("a30_4L", "10x16, Type A, 30 deg, L = 40 R (4 L)",
-         {"system": {"angle": 30.0, "length": 40.0}, "initial": {"columns": 16}}),
+    Case(
+        "a40_5x4",
+        "5x4, Type A, 40 deg (paper's run length)",
+        _a(40.0, initial={"rows": 5}),
+        seeds=_SEEDS10,
+        protocol="transient",
+        figures=("9",),
+    ),
+    Case(
+        "b40_5x4",
+        "5x4, Type B, 40 deg (paper's run length)",
+        _a(40.0, initial={"rows": 5}, walls={"bottom": {"closure": "B"}}),
+        seeds=_SEEDS10,
+        protocol="transient",
+        figures=("9",),
+    ),
+    Case(
+        "a40_4x4",
+        "4x4, Type A, 40 deg (paper's run length)",
+        _a(40.0, initial={"rows": 4}),
+        seeds=_SEEDS10,
+        protocol="transient",
+        figures=("10",),
+    ),
+    Case(
+        "b30",
+        "10x4, Type B, 30 deg, L = 10 R",
+        _a(30.0, walls={"bottom": {"closure": "B"}}),
+        figures=("11",),
+    ),
+    Case(
+        "b30_L10.5",
+        "10x4, Type B, 30 deg, L = 10.5 R",
+        {"system": {"angle": 30.0, "length": 10.5}, "walls": {"bottom": {"closure": "B"}}},
+        figures=("11",),
+        note="L = 10 R jams with the no-slip Type B wall",
+    ),
+    Case(
+        "a30_2L",
+        "10x8, Type A, 30 deg, L = 20 R (2 L)",
+        {"system": {"angle": 30.0, "length": 20.0}, "initial": {"columns": 8}},
+    ),
+    Case(
+        "a30_4L",
+        "10x16, Type A, 30 deg, L = 40 R (4 L)",
+        {"system": {"angle": 30.0, "length": 40.0}, "initial": {"columns": 16}},
+    ),
 )
 
 _BY_NAME = {c.name: c for c in CASES}
@@ -163,8 +238,15 @@ _BY_NAME = {c.name: c for c in CASES}
 #: shear (Lees-Edwards) at these solid fractions and wall-bounded Couette cells with Type A
 #: and Type B walls, the paper's eps_p = 0.6 (eps_w = 0.8)
 CHI_TASKS: tuple[tuple[str, float | str], ...] = (
-    ("shear", 0.2), ("shear", 0.3), ("shear", 0.4), ("shear", 0.5), ("shear", 0.6),
-    ("shear", 0.7), ("couette", "A"), ("couette", "B"))
+    ("shear", 0.2),
+    ("shear", 0.3),
+    ("shear", 0.4),
+    ("shear", 0.5),
+    ("shear", 0.6),
+    ("shear", 0.7),
+    ("couette", "A"),
+    ("couette", "B"),
+)
 CHI_TRANSIENT = 100_000  #: collisions before averaging, each shear/Couette run
 CHI_AVERAGE = 500_000  #: collisions averaged (25 x the 20,000 the paper's Couette runs needed)
 
@@ -189,7 +271,6 @@ def paper_config(name: str, seed: int = 1) -> Config:
     return case(name).config(seed)
 
 
-
 def run_name(c: Case, seed: int) -> str:
     return f"{c.name}.s{seed}"
 
@@ -210,14 +291,15 @@ def toml_text(c: Case, seed: int, data: dict[str, Any] | None = None) -> str:
     import tomli_w
 
     data = data if data is not None else c.data(seed)
-    head = [f"# Campbell & Brennen (1985) reproduction: run {run_name(c, seed)}",
-            f"# {c.title}"]
+    head = [f"# Campbell & Brennen (1985) reproduction: run {run_name(c, seed)}", f"# {c.title}"]
     if c.figures:
         head.append(f"# figures: {', '.join(c.figures)}")
     if c.note:
         head.append(f"# note: {c.note}")
-    head.append(f"# protocol: {c.protocol} (see granflow.reproduce.running); "
-                "`granflow reproduce campbell1985` runs every file here")
+    head.append(
+        f"# protocol: {c.protocol} (see granflow.reproduce.running); "
+        "`granflow reproduce campbell1985` runs every file here"
+    )
     return "\n".join(head) + "\n" + tomli_w.dumps(data)
 
 
@@ -234,8 +316,9 @@ def write_examples(directory: str | Path) -> list[Path]:
     return paths
 
 
-def run_configs(scale: float = 1.0, seeds: int | None = None,
-                source: Path | None = None) -> list[tuple[Case, int, str]]:
+def run_configs(
+    scale: float = 1.0, seeds: int | None = None, source: Path | None = None
+) -> list[tuple[Case, int, str]]:
     """``(case, seed, toml)`` of every run: the TOML text to run (validated).
 
     ``seeds`` keeps the first few seeds of every case; ``source`` (default

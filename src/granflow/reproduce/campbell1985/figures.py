@@ -33,8 +33,17 @@ from .analysis import Analysis, CaseResult
 __all__ = ["FIGURES", "make_figures", "steady_chute_chi_points", "CHI_CASES"]
 
 #: the steady chute cases whose strips give Fig. 4's points
-CHI_CASES = ("a30", "a20", "a20_L10.5", "a30_ep0.4", "a30_ep0.8", "a30_5x4", "a30_13x4",
-             "b30", "b30_L10.5")
+CHI_CASES = (
+    "a30",
+    "a20",
+    "a20_L10.5",
+    "a30_ep0.4",
+    "a30_ep0.8",
+    "a30_5x4",
+    "a30_13x4",
+    "b30",
+    "b30_L10.5",
+)
 
 
 def _curves(an: Analysis, names: list[tuple[str, str]]) -> list[Curve]:
@@ -68,8 +77,12 @@ def fig2(an: Analysis):
 
     from ...plots.snapshot import color_norm, draw_frame
 
-    panels = [("a20", "(a) 20 deg, L = 10 R"), ("a20_L10.5", "(a') 20 deg, L = 10.5 R"),
-              ("a30", "(b) 30 deg"), ("a40", "(c) 40 deg")]
+    panels = [
+        ("a20", "(a) 20 deg, L = 10 R"),
+        ("a20_L10.5", "(a') 20 deg, L = 10.5 R"),
+        ("a30", "(b) 30 deg"),
+        ("a40", "(c) 40 deg"),
+    ]
     frames = []
     for n, title in panels:
         c = an.get(n)
@@ -78,27 +91,34 @@ def fig2(an: Analysis):
             frames.append((n, title, fr, c.runs[0]))
     fig = Figure(figsize=(3.0 * max(len(frames), 1) + 1.0, 6.5), layout="constrained")
     axes = fig.subplots(1, max(len(frames), 1), squeeze=False)[0]
-    speeds = np.concatenate([np.hypot(f.vel[:, 0], f.vel[:, 1]) for _, _, f, _ in frames]) \
-        if frames else np.ones(1)
+    speeds = (
+        np.concatenate([np.hypot(f.vel[:, 0], f.vel[:, 1]) for _, _, f, _ in frames])
+        if frames
+        else np.ones(1)
+    )
     norm = color_norm(speeds, "speed", float(np.percentile(speeds, 99)) if len(speeds) else 1.0)
     ymax = max([float(np.percentile(f.pos[:, 1], 98)) + 4 for _, _, f, _ in frames] + [10.0])
     ymax = min(ymax, 45.0)
     coll = None
     for ax, (_, title, fr, run) in zip(axes, frames, strict=False):
-        coll = draw_frame(ax, fr, "speed", norm=norm, ymax=ymax,
-                          title=f"{title}\n{run.state}, t = {fr.time:.4g}")
+        coll = draw_frame(
+            ax, fr, "speed", norm=norm, ymax=ymax, title=f"{title}\n{run.state}, t = {fr.time:.4g}"
+        )
     if coll is not None:
         fig.colorbar(coll, ax=list(axes), label=r"speed $|\mathbf{v}|/\sqrt{gR}$", shrink=0.7)
-    cap = ("Fig. 2: snapshots (seed 1, last state of each run) of the 10x4 Type A flows; "
-           "periodic images drawn, disks coloured by speed. The 20 deg run at L = 10 R is "
-           "shown where it stopped. " + _stats(an, [n for n, *_ in frames]))
+    cap = (
+        "Fig. 2: snapshots (seed 1, last state of each run) of the 10x4 Type A flows; "
+        "periodic images drawn, disks coloured by speed. The 20 deg run at L = 10 R is "
+        "shown where it stopped. " + _stats(an, [n for n, *_ in frames])
+    )
     return fig, cap
 
 
 def fig3(an: Analysis):
     cs = _curves(an, [("a30", "10x4, 30 deg, Type A")])
-    fig = profile_figure(cs, ["u", "nu", "T"], "Fig. 3: 10x4 Type A, alpha = 30 deg, "
-                         "eps_p = 0.6, eps_w = 0.8")
+    fig = profile_figure(
+        cs, ["u", "nu", "T"], "Fig. 3: 10x4 Type A, alpha = 30 deg, eps_p = 0.6, eps_w = 0.8"
+    )
     return fig, "Fig. 3: velocity, solid fraction and temperature. " + _stats(an, ["a30"])
 
 
@@ -127,8 +147,11 @@ def _shear_points(an: Analysis) -> dict[tuple[str, str], dict[str, np.ndarray]]:
         if p is None or not len(p["nu"]):
             continue
         src = str(p["source"][0])
-        lab = ("simple shear (Lees-Edwards)" if src == "shear" else
-               f"Couette, Type {r.get('value')} walls")
+        lab = (
+            "simple shear (Lees-Edwards)"
+            if src == "shear"
+            else f"Couette, Type {r.get('value')} walls"
+        )
         g = out.setdefault((src, lab), {k: [] for k in ("nu", "nu_err", "chi", "chi_err")})
         for k in g:
             g[k].extend(np.asarray(p[k], dtype=float))
@@ -143,27 +166,71 @@ def fig4(an: Analysis):
     nu, chi, err, lab = steady_chute_chi_points(an)
     for i, n in enumerate(dict.fromkeys(lab)):
         s = lab == n
-        ax.errorbar(nu[s], chi[s], yerr=err[s], fmt=MARKERS[i % len(MARKERS)], ms=4,
-                    color=COLORS[i % len(COLORS)], lw=0.8, capsize=1.5, label=f"chute {n}")
+        ax.errorbar(
+            nu[s],
+            chi[s],
+            yerr=err[s],
+            fmt=MARKERS[i % len(MARKERS)],
+            ms=4,
+            color=COLORS[i % len(COLORS)],
+            lw=0.8,
+            capsize=1.5,
+            label=f"chute {n}",
+        )
     shear = _shear_points(an)
-    for (src, lab), (mk, col) in zip(sorted(shear), (("o", "k"), ("s", "0.35"), ("D", "0.6"),
-                                                     ("^", "0.2")), strict=False):
+    for (src, lab), (mk, col) in zip(
+        sorted(shear), (("o", "k"), ("s", "0.35"), ("D", "0.6"), ("^", "0.2")), strict=False
+    ):
         p = shear[(src, lab)]
-        ax.errorbar(p["nu"], p["chi"], yerr=p["chi_err"], xerr=p["nu_err"], fmt=mk,
-                    mfc="none", mec=col, color=col, ms=5, lw=0.8, capsize=1.5, label=lab)
+        ax.errorbar(
+            p["nu"],
+            p["chi"],
+            yerr=p["chi_err"],
+            xerr=p["nu_err"],
+            fmt=mk,
+            mfc="none",
+            mec=col,
+            color=col,
+            ms=5,
+            lw=0.8,
+            capsize=1.5,
+            label=lab,
+        )
     x = np.linspace(0.01, 0.70, 200)
-    ax.plot(x, chi_enskog_disks(x, e=1.0), "k-", lw=1.2,
-            label="elastic hard disks, Kolafa & Rottner (2006): nu Z/2")
+    ax.plot(
+        x,
+        chi_enskog_disks(x, e=1.0),
+        "k-",
+        lw=1.2,
+        label="elastic hard disks, Kolafa & Rottner (2006): nu Z/2",
+    )
     ax.plot(x, chi_enskog_disks(x, e=0.6), "k--", lw=1.0, label="Enskog inelastic disks, e = 0.6")
     x2 = np.linspace(0.01, 0.95, 200)
-    ax.plot(x2, chi_enskog_disks(x2, e=1.0, g2=henderson_g2), ":", color="0.4", lw=1.0,
-            label="elastic hard disks, Henderson (1975) (diverges at nu = 1)")
+    ax.plot(
+        x2,
+        chi_enskog_disks(x2, e=1.0, g2=henderson_g2),
+        ":",
+        color="0.4",
+        lw=1.0,
+        label="elastic hard disks, Henderson (1975) (diverges at nu = 1)",
+    )
     ax.axvline(NU_HEX, color="0.3", lw=0.8, ls="-.")
-    ax.text(NU_HEX, 0.98, " nu_hex = 0.9069", transform=ax.get_xaxis_transform(), rotation=90,
-            va="top", ha="right", fontsize=8)
+    ax.text(
+        NU_HEX,
+        0.98,
+        " nu_hex = 0.9069",
+        transform=ax.get_xaxis_transform(),
+        rotation=90,
+        va="top",
+        ha="right",
+        fontsize=8,
+    )
     missing = []
-    for fn, name in ((chi_jenkins_savage, "Jenkins & Savage"), (chi_kanatani, "Kanatani"),
-                     (chi_ogawa, "Ogawa et al.")):
+    for fn, name in (
+        (chi_jenkins_savage, "Jenkins & Savage"),
+        (chi_kanatani, "Kanatani"),
+        (chi_ogawa, "Ogawa et al."),
+    ):
         try:
             fn(np.array([0.5]))
         except NotImplementedError:
@@ -178,87 +245,128 @@ def fig4(an: Analysis):
     if not shear:
         note += "\nCouette points: none (granflow.measure.rheology not available)"
     ax.set_title("Fig. 4: equation of state chi(nu), chute strips (2R bins)", fontsize=10)
-    ax.text(0.02, 0.98, note.strip(), transform=ax.transAxes, fontsize=7, va="top",
-            bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
+    ax.text(
+        0.02,
+        0.98,
+        note.strip(),
+        transform=ax.transAxes,
+        fontsize=7,
+        va="top",
+        bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
+    )
     n_sh = sum(len(v["nu"]) for v in shear.values())
-    cap = ("Fig. 4: chi = P/T with P the overburden, from the 2R bins (nu >= 0.05) of the steady "
-           f"chute cases; {len(nu)} points. Open symbols: {n_sh} points from simple-shear and "
-           "Couette runs (granflow.measure.rheology.fig4_chi_points, chi = sigma_yy/T, "
-           "eps_p = 0.6; "
-           "Couette strips more than two diameters from the walls). Theory: the hard-disk "
-           "equation of state in the paper's normalisation (chi = nu Z / 2 for elastic "
-           f"disks; Enskog's (1+e) form for e = 0.6). {note}. The paper plots Kanatani and "
-           "Ogawa with their asymptote at "
-           f"nu = {NU_PLOT_ASYMPTOTE}.")
+    cap = (
+        "Fig. 4: chi = P/T with P the overburden, from the 2R bins (nu >= 0.05) of the steady "
+        f"chute cases; {len(nu)} points. Open symbols: {n_sh} points from simple-shear and "
+        "Couette runs (granflow.measure.rheology.fig4_chi_points, chi = sigma_yy/T, "
+        "eps_p = 0.6; "
+        "Couette strips more than two diameters from the walls). Theory: the hard-disk "
+        "equation of state in the paper's normalisation (chi = nu Z / 2 for elastic "
+        f"disks; Enskog's (1+e) form for e = 0.6). {note}. The paper plots Kanatani and "
+        "Ogawa with their asymptote at "
+        f"nu = {NU_PLOT_ASYMPTOTE}."
+    )
     return fig, cap
 
 
 def fig5(an: Analysis):
-    names = [("a20", "20 deg, L = 10 R"), ("a20_L10.5", "20 deg, L = 10.5 R"),
-             ("a30", "30 deg"), ("a40", "40 deg")]
+    names = [
+        ("a20", "20 deg, L = 10 R"),
+        ("a20_L10.5", "20 deg, L = 10.5 R"),
+        ("a30", "30 deg"),
+        ("a40", "40 deg"),
+    ]
     cs = _curves(an, names)
-    fig = profile_figure(cs, ["u", "nu"], "Fig. 5: 10x4 Type A, eps_p 0.6, eps_w 0.8, "
-                         "alpha = 20, 30, 40 deg")
-    return fig, ("Fig. 5: velocity and solid fraction against angle. The 40 deg profile is the "
-                 "average at the paper's run length (the flow accelerates). "
-                 + _stats(an, [n for n, _ in names]))
+    fig = profile_figure(
+        cs, ["u", "nu"], "Fig. 5: 10x4 Type A, eps_p 0.6, eps_w 0.8, alpha = 20, 30, 40 deg"
+    )
+    return fig, (
+        "Fig. 5: velocity and solid fraction against angle. The 40 deg profile is the "
+        "average at the paper's run length (the flow accelerates). "
+        + _stats(an, [n for n, _ in names])
+    )
 
 
 def fig6(an: Analysis):
     cs = _curves(an, [("a20", "20 deg, L = 10 R"), ("a20_L10.5", "20 deg, L = 10.5 R")])
     cs = [c for c in cs if "jammed" not in c.label]
     vl = {"nu": [(NU_SQUARE, "nu_s = pi/4", "--"), (NU_M_DERIVED, "nu_m (derived)", ":")]}
-    fig = profile_figure(cs, ["u", "nu", "T"], "Fig. 6: 20 deg Type A (10x4), plug flow",
-                         vlines=vl)
-    return fig, ("Fig. 6: the 20 deg flow with nu_s = pi/4 and nu_m = pi/(2 + sqrt 3) (derived, "
-                 "see the report). " + _stats(an, ["a20", "a20_L10.5"]))
+    fig = profile_figure(cs, ["u", "nu", "T"], "Fig. 6: 20 deg Type A (10x4), plug flow", vlines=vl)
+    return fig, (
+        "Fig. 6: the 20 deg flow with nu_s = pi/4 and nu_m = pi/(2 + sqrt 3) (derived, "
+        "see the report). " + _stats(an, ["a20", "a20_L10.5"])
+    )
 
 
 def fig7(an: Analysis):
     names = [("a30_ep0.4", "eps_p = 0.4"), ("a30", "eps_p = 0.6"), ("a30_ep0.8", "eps_p = 0.8")]
-    fig = profile_figure(_curves(an, names), ["u", "nu"], "Fig. 7: effect of eps_p (10x4, "
-                         "30 deg, eps_w 0.8, Type A)")
+    fig = profile_figure(
+        _curves(an, names), ["u", "nu"], "Fig. 7: effect of eps_p (10x4, 30 deg, eps_w 0.8, Type A)"
+    )
     return fig, "Fig. 7: effect of eps_p. " + _stats(an, [n for n, _ in names])
 
 
 def fig8(an: Analysis):
     names = [("a30_5x4", "5x4"), ("a30", "10x4"), ("a30_13x4", "13x4")]
-    fig = profile_figure(_curves(an, names), ["u", "nu"], "Fig. 8: effect of depth (30 deg, "
-                         "Type A)")
+    fig = profile_figure(
+        _curves(an, names), ["u", "nu"], "Fig. 8: effect of depth (30 deg, Type A)"
+    )
     return fig, "Fig. 8: effect of flow depth. " + _stats(an, [n for n, _ in names])
 
 
 def fig9(an: Analysis):
     names = [("a40_5x4", "Type A"), ("b40_5x4", "Type B")]
-    fig = profile_figure(_curves(an, names), ["u"], "Fig. 9: 5x4, 40 deg, Type A vs B",
-                         notes="Augenstein & Hogg (1978) data: not available here",
-                         width_per_panel=4.5)
-    return fig, ("Fig. 9: velocity profiles, Type A and B, 5x4 at 40 deg, at the paper's run "
-                 "length. Augenstein & Hogg's measurements are not in the reference material. "
-                 + _stats(an, [n for n, _ in names]))
+    fig = profile_figure(
+        _curves(an, names),
+        ["u"],
+        "Fig. 9: 5x4, 40 deg, Type A vs B",
+        notes="Augenstein & Hogg (1978) data: not available here",
+        width_per_panel=4.5,
+    )
+    return fig, (
+        "Fig. 9: velocity profiles, Type A and B, 5x4 at 40 deg, at the paper's run "
+        "length. Augenstein & Hogg's measurements are not in the reference material. "
+        + _stats(an, [n for n, _ in names])
+    )
 
 
 def fig10(an: Analysis):
     names = [("a40_4x4", "4x4, 40 deg, Type A")]
-    fig = profile_figure(_curves(an, names), ["m3d"], "Fig. 10: 3D-equivalent mass flow rate",
-                         notes="m3D = nu3D <u>, nu3D = (4/3) sqrt(nu^3/pi); Ridgway & Rupp "
-                         "(1970) data: not available here", width_per_panel=4.5)
-    return fig, ("Fig. 10: m3D profile of the 4x4 40 deg Type A flow at the paper's run length. "
-                 + _stats(an, [n for n, _ in names]))
+    fig = profile_figure(
+        _curves(an, names),
+        ["m3d"],
+        "Fig. 10: 3D-equivalent mass flow rate",
+        notes="m3D = nu3D <u>, nu3D = (4/3) sqrt(nu^3/pi); Ridgway & Rupp "
+        "(1970) data: not available here",
+        width_per_panel=4.5,
+    )
+    return fig, (
+        "Fig. 10: m3D profile of the 4x4 40 deg Type A flow at the paper's run length. "
+        + _stats(an, [n for n, _ in names])
+    )
 
 
 def fig11(an: Analysis):
     c = an.flowing("b30", "b30_L10.5")
     cs = _curves(an, [(c.name, f"Type B ({c.name})")]) if c is not None else []
-    fig = profile_figure(cs, ["u", "nu", "T"], "Fig. 11: Type B, 30 deg, eps_p 0.6, eps_w 0.8",
-                         notes="theory profiles (Savage 1982, Ogawa et al. 1980): a later "
-                         "issue. Top axis of the nu panel: nu3D = (4/3) sqrt(nu^3/pi); a 3D "
-                         "theory's nu3D maps to nu = pi^(1/3) (3 nu3D/4)^(2/3) (the printed "
-                         "pi^(1/2)(3 nu3D/4)^(3/2) does not invert it); theory temperatures "
-                         "x 2/3")
+    fig = profile_figure(
+        cs,
+        ["u", "nu", "T"],
+        "Fig. 11: Type B, 30 deg, eps_p 0.6, eps_w 0.8",
+        notes="theory profiles (Savage 1982, Ogawa et al. 1980): a later "
+        "issue. Top axis of the nu panel: nu3D = (4/3) sqrt(nu^3/pi); a 3D "
+        "theory's nu3D maps to nu = pi^(1/3) (3 nu3D/4)^(2/3) (the printed "
+        "pi^(1/2)(3 nu3D/4)^(3/2) does not invert it); theory temperatures "
+        "x 2/3",
+    )
     ax = fig.axes[1]
-    sec = ax.secondary_xaxis("top", functions=(lambda x: nu3d_from_nu(np.clip(x, 0, None)),
-                                               lambda x: nu_from_nu3d(np.clip(x, 0, None))))
+    sec = ax.secondary_xaxis(
+        "top",
+        functions=(
+            lambda x: nu3d_from_nu(np.clip(x, 0, None)),
+            lambda x: nu_from_nu3d(np.clip(x, 0, None)),
+        ),
+    )
     sec.set_xlabel(r"$\nu_{3D}$", fontsize=8)
     return fig, ("Fig. 11: the Type B flow. " + _stats(an, ["b30", "b30_L10.5"]))
 
@@ -271,8 +379,7 @@ def figS1(an: Analysis):
     ncol = 5
     nrow = max(1, math.ceil(len(names) / ncol))
     fig = Figure(figsize=(2.6 * ncol, 2.0 * nrow + 0.5))
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.95, wspace=0.3,
-                        hspace=0.55)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.95, wspace=0.3, hspace=0.55)
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
     for ax, n in zip(axes, names, strict=False):
         c = an[n]
@@ -287,37 +394,58 @@ def figS1(an: Analysis):
             if t0:
                 ax.axvline(t0, color=COLORS[i % len(COLORS)], lw=0.5, ls=":")
             states.append(r.state[:5])
-        ax.set_title(f"{n}: {' '.join(states[:4])}{' ...' if len(states) > 4 else ''}",
-                     fontsize=7)
+        ax.set_title(f"{n}: {' '.join(states[:4])}{' ...' if len(states) > 4 else ''}", fontsize=7)
         ax.xaxis.set_major_locator(MaxNLocator(3))
         ax.yaxis.set_major_locator(MaxNLocator(3))
         ax.tick_params(labelsize=6)
-    for ax in axes[len(names):]:
+    for ax in axes[len(names) :]:
         ax.set_visible(False)
-    fig.text(0.5, 0.01, "time t/sqrt(R/g) (dotted: start of averaging; title: end state of "
-             "each seed)", ha="center", fontsize=8)
+    fig.text(
+        0.5,
+        0.01,
+        "time t/sqrt(R/g) (dotted: start of averaging; title: end state of each seed)",
+        ha="center",
+        fontsize=8,
+    )
     fig.text(0.005, 0.5, "mean velocity <u>/sqrt(gR)", va="center", rotation=90, fontsize=8)
     return fig, "Fig. S1: the mean velocity of every run against time, with its end state."
 
 
 def figS2(an: Analysis):
-    names = [("a30", "L = 10 R (10x4)"), ("a30_2L", "L = 20 R (10x8)"),
-             ("a30_4L", "L = 40 R (10x16)")]
-    fig = profile_figure(_curves(an, names), ["u", "nu", "T"], "Fig. S2: the period L (30 deg "
-                         "Type A, same depth)")
+    names = [
+        ("a30", "L = 10 R (10x4)"),
+        ("a30_2L", "L = 20 R (10x8)"),
+        ("a30_4L", "L = 40 R (10x16)"),
+    ]
+    fig = profile_figure(
+        _curves(an, names), ["u", "nu", "T"], "Fig. S2: the period L (30 deg Type A, same depth)"
+    )
     return fig, "Fig. S2: is L = 10 R long enough? " + _stats(an, [n for n, _ in names])
 
 
 def figS3(an: Analysis):
     names = [("a30_ew0.6", "eps_w = 0.6"), ("a30", "eps_w = 0.8"), ("a30_ew1.0", "eps_w = 1.0")]
-    fig = profile_figure(_curves(an, names), ["u", "nu", "T"], "Fig. S3: effect of eps_w "
-                         "(10x4, 30 deg, eps_p 0.6)")
+    fig = profile_figure(
+        _curves(an, names), ["u", "nu", "T"], "Fig. S3: effect of eps_w (10x4, 30 deg, eps_p 0.6)"
+    )
     return fig, "Fig. S3: effect of eps_w. " + _stats(an, [n for n, _ in names])
 
 
-FIGURES = {"fig2": fig2, "fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7,
-           "fig8": fig8, "fig9": fig9, "fig10": fig10, "fig11": fig11, "figS1": figS1,
-           "figS2": figS2, "figS3": figS3}
+FIGURES = {
+    "fig2": fig2,
+    "fig3": fig3,
+    "fig4": fig4,
+    "fig5": fig5,
+    "fig6": fig6,
+    "fig7": fig7,
+    "fig8": fig8,
+    "fig9": fig9,
+    "fig10": fig10,
+    "fig11": fig11,
+    "figS1": figS1,
+    "figS2": figS2,
+    "figS3": figS3,
+}
 
 
 _AN: Analysis | None = None  # the analysis a forked figure worker draws from
@@ -331,8 +459,11 @@ def _draw(name: str, out: Path) -> tuple[str, dict]:
     except Exception as err:  # noqa: BLE001 - the report says which figure failed
         import traceback
 
-        return name, {"error": f"{type(err).__name__}: {err}",
-                      "traceback": traceback.format_exc(), "files": []}
+        return name, {
+            "error": f"{type(err).__name__}: {err}",
+            "traceback": traceback.format_exc(),
+            "files": [],
+        }
 
 
 def make_figures(an: Analysis, out: Path, jobs: int = 1) -> dict[str, dict]:

@@ -17,8 +17,17 @@ __all__ = ["render"]
 FIGURE_CASES = {
     "fig2": ["a20", "a20_L10.5", "a30", "a40"],
     "fig3": ["a30"],
-    "fig4": ["a30", "a20", "a20_L10.5", "a30_ep0.4", "a30_ep0.8", "a30_5x4", "a30_13x4", "b30",
-             "b30_L10.5"],
+    "fig4": [
+        "a30",
+        "a20",
+        "a20_L10.5",
+        "a30_ep0.4",
+        "a30_ep0.8",
+        "a30_5x4",
+        "a30_13x4",
+        "b30",
+        "b30_L10.5",
+    ],
     "fig5": ["a20", "a20_L10.5", "a30", "a40", "a40_long"],
     "fig6": ["a20", "a20_L10.5"],
     "fig7": ["a30_ep0.4", "a30", "a30_ep0.8"],
@@ -68,25 +77,36 @@ def _cell(s: str) -> str:
 
 
 def _run_table(an: Analysis, names: list[str]) -> list[str]:
-    rows = ["(verdict: of the averaging window, with the drift of <u> over it; * = "
-            "granflow.measure's trend test was undetermined for this short window and the "
-            "batch-means trend of the run's <u> series is used.)", "",
-            "| run | state | verdict (drift) | collisions | averaged | averaged time | "
-            "warm-up end | steady at start | slip ratio | max nu | wall s |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "(verdict: of the averaging window, with the drift of <u> over it; * = "
+        "granflow.measure's trend test was undetermined for this short window and the "
+        "batch-means trend of the run's <u> series is used.)",
+        "",
+        "| run | state | verdict (drift) | collisions | averaged | averaged time | "
+        "warm-up end | steady at start | slip ratio | max nu | wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in an.summary_rows():
         if r["run"].rsplit(".s", 1)[0] not in names:
             continue
         drift = r["drift"]
-        verdict = r["verdict"] + ("*" if r.get("verdict_source") == "series" else "") + (
-            f" ({100 * drift:+.1f} %)" if isinstance(drift, float) and math.isfinite(drift)
-            else "")
+        verdict = (
+            r["verdict"]
+            + ("*" if r.get("verdict_source") == "series" else "")
+            + (
+                f" ({100 * drift:+.1f} %)"
+                if isinstance(drift, float) and math.isfinite(drift)
+                else ""
+            )
+        )
         state = r["state"] + (f": {_cell(r['error'][:90])}" if r["error"] else "")
-        rows.append(f"| {r['run']} | {state} | {verdict} | {_n(r['collisions'])} | "
-                    f"{_n(r['averaged'])} | {_n(r['averaged_time'], '.4g')} | "
-                    f"{_n(r['warmup_end'])} | {_yes(r['steady_at_start'])} | "
-                    f"{_n(r['slip_ratio'], '.3f')} | {_n(r['max_nu'], '.3f')} | "
-                    f"{_n(r['wall_seconds'], '.1f')} |")
+        rows.append(
+            f"| {r['run']} | {state} | {verdict} | {_n(r['collisions'])} | "
+            f"{_n(r['averaged'])} | {_n(r['averaged_time'], '.4g')} | "
+            f"{_n(r['warmup_end'])} | {_yes(r['steady_at_start'])} | "
+            f"{_n(r['slip_ratio'], '.3f')} | {_n(r['max_nu'], '.3f')} | "
+            f"{_n(r['wall_seconds'], '.1f')} |"
+        )
     return rows
 
 
@@ -94,8 +114,12 @@ def _chi_table(an: Analysis) -> list[str]:
     runs = getattr(an, "chi_runs", [])
     if not runs:
         return []
-    rows = ["", "| shear/Couette run | state | collisions (averaged) | points | nu range | "
-            "chi range | wall s |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "",
+        "| shear/Couette run | state | collisions (averaged) | points | nu range | "
+        "chi range | wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in runs:
         p = r.get("points")
         npts = len(p["nu"]) if p is not None else 0
@@ -103,20 +127,27 @@ def _chi_table(an: Analysis) -> list[str]:
         if npts:
             nur = f"{np.min(p['nu']):.3f}-{np.max(p['nu']):.3f}"
             chir = f"{np.min(p['chi']):.3g}-{np.max(p['chi']):.3g}"
-        st = r.get("state", "?") + (f": {_cell(str(r.get('error', ''))[:80])}"
-                                    if r.get("error") else "")
-        rows.append(f"| {r['name']} | {st} | {_n(r.get('collisions'))} "
-                    f"({_n(r.get('averaged'))}) | {npts} | {nur} | {chir} | "
-                    f"{_n(r.get('wall_seconds'), '.1f')} |")
+        st = r.get("state", "?") + (
+            f": {_cell(str(r.get('error', ''))[:80])}" if r.get("error") else ""
+        )
+        rows.append(
+            f"| {r['name']} | {st} | {_n(r.get('collisions'))} "
+            f"({_n(r.get('averaged'))}) | {npts} | {nur} | {chir} | "
+            f"{_n(r.get('wall_seconds'), '.1f')} |"
+        )
     return rows
 
 
 def _findings_table(findings: list[Finding]) -> list[str]:
-    rows = ["| # | fig. | the paper | criterion | granflow measured | verdict | why / note |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "| # | fig. | the paper | criterion | granflow measured | verdict | why / note |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for i, f in enumerate(findings, 1):
-        rows.append(f"| {i} ({f.key}) | {f.figure} | {_cell(f.claim)} | {_cell(f.criterion)} | "
-                    f"{_cell(f.measured)} | **{f.verdict}** | {_cell(f.why)} |")
+        rows.append(
+            f"| {i} ({f.key}) | {f.figure} | {_cell(f.claim)} | {_cell(f.criterion)} | "
+            f"{_cell(f.measured)} | **{f.verdict}** | {_cell(f.why)} |"
+        )
     return rows
 
 
@@ -179,26 +210,33 @@ by 2/3 (`t_paper_from_3d_theory`) when their profiles land.
 """
 
 
-def render(an: Analysis, findings: list[Finding], figures: dict[str, dict],
-           meta: dict[str, Any]) -> str:
+def render(
+    an: Analysis, findings: list[Finding], figures: dict[str, dict], meta: dict[str, Any]
+) -> str:
     L: list[str] = []
-    L.append("# Reproduction of Campbell & Brennen (1985), *Chute flows of granular material: "
-             "some computer simulations*")
+    L.append(
+        "# Reproduction of Campbell & Brennen (1985), *Chute flows of granular material: "
+        "some computer simulations*"
+    )
     L.append("")
     L.append(f"Command: `{meta.get('command', '')}`  ")
-    L.append(f"Mode: **{meta.get('mode')}** (scale {meta.get('scale')}), {meta.get('n_runs')} "
-             f"runs, {meta.get('jobs')} worker processes on {meta.get('cpus')} cores; granflow "
-             f"{meta.get('version')} ({meta.get('git', 'unknown commit')}), {meta.get('date')}.")
+    L.append(
+        f"Mode: **{meta.get('mode')}** (scale {meta.get('scale')}), {meta.get('n_runs')} "
+        f"runs, {meta.get('jobs')} worker processes on {meta.get('cpus')} cores; granflow "
+        f"{meta.get('version')} ({meta.get('git', 'unknown commit')}), {meta.get('date')}."
+    )
     L.append("")
-    L.append(f"Wall time: **{meta.get('wall_seconds', 0):.0f} s** in total "
-             f"({meta.get('run_seconds', 0):.0f} s simulating, summed over runs: "
-             f"{meta.get('cpu_seconds', 0):.0f} worker-seconds; figures and report "
-             f"{meta.get('post_seconds', 0):.0f} s). "
-             f"{meta.get('reused', 0)} runs were reused from an earlier invocation. All runs "
-             f"of this directory, reused ones included, took "
-             f"{meta.get('all_run_seconds', 0):.0f} worker-seconds (at least "
-             f"{meta.get('all_run_seconds', 0) / max(1, meta.get('jobs') or 1):.0f} s of wall "
-             f"time with {meta.get('jobs')} workers).")
+    L.append(
+        f"Wall time: **{meta.get('wall_seconds', 0):.0f} s** in total "
+        f"({meta.get('run_seconds', 0):.0f} s simulating, summed over runs: "
+        f"{meta.get('cpu_seconds', 0):.0f} worker-seconds; figures and report "
+        f"{meta.get('post_seconds', 0):.0f} s). "
+        f"{meta.get('reused', 0)} runs were reused from an earlier invocation. All runs "
+        f"of this directory, reused ones included, took "
+        f"{meta.get('all_run_seconds', 0):.0f} worker-seconds (at least "
+        f"{meta.get('all_run_seconds', 0) / max(1, meta.get('jobs') or 1):.0f} s of wall "
+        f"time with {meta.get('jobs')} workers)."
+    )
     L.append("")
     L.append(f"Profiles measured by: {meta.get('measurer')}.")
     L.append("")
@@ -209,18 +247,22 @@ def render(an: Analysis, findings: list[Finding], figures: dict[str, dict],
     L.append(f"**Findings: {n_ag} agree, {n_pa} partly, {n_di} disagree, {n_un} not tested.**")
     if meta.get("mode") != "full":
         L.append("")
-        L.append("*This is a shortened run (fewer collisions, same code path): the numbers "
-                 "below are not converged and the verdicts are not meaningful; run without "
-                 "`--quick` for the reproduction.*")
+        L.append(
+            "*This is a shortened run (fewer collisions, same code path): the numbers "
+            "below are not converged and the verdicts are not meaningful; run without "
+            "`--quick` for the reproduction.*"
+        )
     L.append("")
     L.append("## The paper's findings")
     L.append("")
-    L.append("Quantities (on 2R bins; bin 0 holds the first layer of disks): u_slip = <u> of "
-             "bin 0; u_max = the largest <u> of a bin with nu >= 0.05; nu_wall, T_wall = bin 0; "
-             "u_mean = particle-weighted mean velocity; y_mass = centre-of-mass height; errors "
-             "are standard errors (block averaging within runs, the seed scatter across runs, "
-             "whichever is larger); 'seeds a..b' is the range over seeds. The criteria were "
-             "fixed before the full results were looked at.")
+    L.append(
+        "Quantities (on 2R bins; bin 0 holds the first layer of disks): u_slip = <u> of "
+        "bin 0; u_max = the largest <u> of a bin with nu >= 0.05; nu_wall, T_wall = bin 0; "
+        "u_mean = particle-weighted mean velocity; y_mass = centre-of-mass height; errors "
+        "are standard errors (block averaging within runs, the seed scatter across runs, "
+        "whichever is larger); 'seeds a..b' is the range over seeds. The criteria were "
+        "fixed before the full results were looked at."
+    )
     L.append("")
     L.extend(_findings_table(findings))
     L.append("")
@@ -256,21 +298,23 @@ def render(an: Analysis, findings: list[Finding], figures: dict[str, dict],
     L.append("")
     L.append("## Cases and protocol")
     L.append("")
-    L.append("Every run is a granflow config in `examples/campbell1985/<case>.s<seed>.toml` "
-             "(`granflow run` accepts each). Steady cases warm up for at least half of "
-             "`run.collisions - measure.average_collisions` and until MSER-5 (White 1997) finds "
-             "the transient over and a batch-means trend test finds the rest steady, then "
-             "average `measure.average_collisions` (2,000,000 in the full run: 100 x the "
-             "paper's 20,000). The 40 deg flows never become steady in granflow, so they use "
-             "the paper's run length (200,000 collisions for 40 disks, scaled with the number "
-             "of disks), average its last 10 % and use ten seeds (10 x the paper's "
-             "statistics). The verdict of the averaging window: accelerating / decelerating if "
-             "the fitted trend of <u> is more than 3 standard errors from zero and changes <u> "
-             "by more than 5 % over the window, else steady. The paper does not give its "
-             "eps_p values of Fig. 7 nor its eps_w values; granflow uses 0.4/0.6/0.8 and "
-             "0.6/0.8/1.0. The start: a perturbed lattice with u, v in [-3, 3] plus a mean "
-             "flow of 5 sqrt(gR) and spins in [-3, 3] (the paper does not give its velocity "
-             "scale; from rest the flow collapses onto the floor).")
+    L.append(
+        "Every run is a granflow config in `examples/campbell1985/<case>.s<seed>.toml` "
+        "(`granflow run` accepts each). Steady cases warm up for at least half of "
+        "`run.collisions - measure.average_collisions` and until MSER-5 (White 1997) finds "
+        "the transient over and a batch-means trend test finds the rest steady, then "
+        "average `measure.average_collisions` (2,000,000 in the full run: 100 x the "
+        "paper's 20,000). The 40 deg flows never become steady in granflow, so they use "
+        "the paper's run length (200,000 collisions for 40 disks, scaled with the number "
+        "of disks), average its last 10 % and use ten seeds (10 x the paper's "
+        "statistics). The verdict of the averaging window: accelerating / decelerating if "
+        "the fitted trend of <u> is more than 3 standard errors from zero and changes <u> "
+        "by more than 5 % over the window, else steady. The paper does not give its "
+        "eps_p values of Fig. 7 nor its eps_w values; granflow uses 0.4/0.6/0.8 and "
+        "0.6/0.8/1.0. The start: a perturbed lattice with u, v in [-3, 3] plus a mean "
+        "flow of 5 sqrt(gR) and spins in [-3, 3] (the paper does not give its velocity "
+        "scale; from rest the flow collapses onto the floor)."
+    )
     L.append("")
     L.append("| case | what | seeds | protocol | figures | note |")
     L.append("| --- | --- | --- | --- | --- | --- |")
@@ -278,8 +322,10 @@ def render(an: Analysis, findings: list[Finding], figures: dict[str, dict],
         if c.name not in an.cases:
             continue
         res = an[c.name]
-        L.append(f"| {c.name} | {c.title} | {len(res.runs)} | {c.protocol} | "
-                 f"{', '.join(c.figures) or '-'} | {_cell(c.note)} |")
+        L.append(
+            f"| {c.name} | {c.title} | {len(res.runs)} | {c.protocol} | "
+            f"{', '.join(c.figures) or '-'} | {_cell(c.note)} |"
+        )
     L.append("")
     L.append("## Known limitations")
     L.append("")
