@@ -92,8 +92,8 @@ def render_movie(
             raise MovieError("MP4 needs ffmpeg: pip install imageio-ffmpeg (or write a .gif)")
         mpl.rcParams["animation.ffmpeg_path"] = exe
         writer = FFMpegWriter(
-            fps=fps,
-            codec="libx264",  # type: ignore[arg-type]
+            fps=fps,  # type: ignore[arg-type]  # any fps > 0 works
+            codec="libx264",
             extra_args=["-pix_fmt", "yuv420p"],
         )
     out.parent.mkdir(parents=True, exist_ok=True)
