@@ -13,7 +13,7 @@ naming the field, the value and what is allowed. Unknown keys are refused.
 >>> Config.model_validate({"collisions": {"restitution": 1.5}})
 Traceback (most recent call last):
 ...
-granflow.config.ConfigError: invalid configuration:
+granflow.errors.ConfigError: invalid configuration:
   collisions.restitution = 1.5: Input should be less than or equal to 1
 """
 

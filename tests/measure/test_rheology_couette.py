@@ -19,7 +19,7 @@ from granflow.engine import loop as L
 from granflow.measure.rheology import EnergyBalance, ShearProfile, chi_points, run_couette
 from granflow.measure.statistics import NotComputedError
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def couette_config(

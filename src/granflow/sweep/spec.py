@@ -30,7 +30,7 @@ the axis gives ``name``.
 >>> Sweep(Config(), {"collisions.restitution": [0.5, 1.5]})
 Traceback (most recent call last):
 ...
-granflow.sweep.spec.SweepError: invalid sweep:
+granflow.errors.SweepError: invalid sweep:
   axis collisions.restitution = 1.5: Input should be less than or equal to 1
 """
 
