@@ -24,7 +24,8 @@ checkpoint, no signal handled); SIGINT/SIGTERM while the files were written were
 (the run ended complete), and SIGTERM while a resume set up killed it with no record.
 
 The non-slow cases (about 40 s) are the ones that caught the worst of these; the whole
-matrix is ``slow``, with ``scaled(8)`` random moments (GRANFLOW_SLOW_SCALE).
+matrix is ``slow``, with ``scaled(8)`` random moments (GRANFLOW_SLOW_SCALE); below full scale
+every boundary is killed once, by each signal in turn.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import pytest
 
 from granflow.io.checkpoint import checkpoint_info, read_checkpoint
 from granflow.io.rundir import read_status
-from tests.conftest import scaled
+from tests.conftest import SLOW_SCALE, scaled
 from tests.io.test_kill_resume import _compare_dirs
 
 #: small and fast, with every phase: a probe (1,000 collisions), transient chunks (the
@@ -256,10 +257,14 @@ def test_sigterm_at_the_chunk_end_in_the_files_and_in_set_up_resumes_bit_identic
 
 BOUNDARIES = ("probe_end", "first_chunk_end", "last_chunk_end", "averaging_end", "post")
 MATRIX = [(p, s) for p in BOUNDARIES for s in SIGNALS]
+SETUP = [("setup", "SIGINT"), ("setup", "SIGTERM")]
+if SLOW_SCALE < 1:  # the bounded form CI runs: every boundary once, the signals in turn
+    MATRIX = [(p, SIGNALS[k % 3]) for k, p in enumerate(BOUNDARIES)]
+    SETUP = SETUP[:1]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("point,signame", MATRIX + [("setup", "SIGINT"), ("setup", "SIGTERM")])
+@pytest.mark.parametrize("point,signame", MATRIX + SETUP)
 def test_killed_at_every_phase_boundary_resumes_bit_identical(reference, point, signame):
     stages = [(point, signame)]
     if point == "setup":  # a resume is what sets up from a checkpoint
