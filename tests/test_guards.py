@@ -354,3 +354,26 @@ def test_a_resumed_run_has_the_watchdog_of_the_uninterrupted_one(tmp_path):
     # the limit changes only whether a run stops early: a checkpoint written before
     # run.max_velocity existed (or with another value) still belongs to its run
     assert Config().trajectory_hash() == Config(run={"max_velocity": None}).trajectory_hash()
+
+
+def test_the_watchdog_does_not_stop_a_cooling_gas_every_few_collisions(monkeypatch):
+    """A cooling inelastic gas's clock races ahead (Haff: its free time grows without
+    bound): looks at fixed steps of simulated time made 20,000 collisions of 144 disks take
+    575 s. The time-based looks thin out geometrically; the loop pauses a few dozen times."""
+    from granflow.engine import core
+    from tests.conftest import box_config
+
+    calls = []
+    advance = core.advance
+
+    def counted(*a, **k):
+        calls.append(1)
+        if len(calls) > 1000:
+            raise AssertionError("the run paused over 1000 times")
+        return advance(*a, **k)
+
+    monkeypatch.setattr(core, "advance", counted)
+    sim = Simulation(box_config(n_side=12, nu=0.5, e=0.9, b=0.3))
+    sim.run(collisions=20_000)
+    assert sim.collisions == 20_000 and sim.state.time > 1e4
+    assert len(calls) < 200

@@ -550,8 +550,14 @@ class Simulation:
         self._check_runaway()
 
     def _runaway_due(self) -> float:
-        """When the runaway checks look next at the latest (simulated time)."""
-        return self._runaway_t + WATCH_TIME * (self._time_scale or 1.0)
+        """When the runaway checks look next at the latest (simulated time): WATCH_TIME
+        time scales after the last look, or as long again as the run had lasted by then if
+        that is longer. The looks thin out geometrically in a run whose clock races ahead
+        (a cooling gas, whose free time grows without bound, would otherwise stop for them
+        every few collisions); a runaway is still caught within a factor 2 in time, and the
+        looks every WATCH_EVENTS events go on."""
+        return self._runaway_t + max(WATCH_TIME * (self._time_scale or 1.0),
+                                     abs(self._runaway_t))
 
     def _check_runaway(self) -> None:
         """Raise :class:`RunawayFlow` if the disks' root-mean-square speed exceeds
