@@ -556,8 +556,7 @@ class Simulation:
         (a cooling gas, whose free time grows without bound, would otherwise stop for them
         every few collisions); a runaway is still caught within a factor 2 in time, and the
         looks every WATCH_EVENTS events go on."""
-        return self._runaway_t + max(WATCH_TIME * (self._time_scale or 1.0),
-                                     abs(self._runaway_t))
+        return self._runaway_t + max(WATCH_TIME * (self._time_scale or 1.0), abs(self._runaway_t))
 
     def _check_runaway(self) -> None:
         """Raise :class:`RunawayFlow` if the disks' root-mean-square speed exceeds
