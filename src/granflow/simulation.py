@@ -402,7 +402,10 @@ class Simulation:
             self._drain_log()
             if self.collisions >= c_sort:  # before the observers: they see the new order
                 self._reorder()
-            if code == L.STOP_OVERLAP:
+            # debug mode: an overlap past engine.overlap_tolerance breaks the invariant
+            # only beyond the round-off allowance; within it the loop goes on from here
+            if code == L.STOP_OVERLAP and core.max_overlap(st, eng) > self.overlap_allowed():
+                eng.counters[L.C_OVERLAP] += 1
                 tol = self.config.engine.overlap_tolerance
                 raise SimulationError(
                     f"overlap invariant violated at t = {st.time:.17g}: largest overlap "

@@ -141,7 +141,8 @@ PREFETCH_MIN = 10_000
 
 #: Why :func:`advance` returned (its stop code): the next event is later than ``t_stop``
 #: (the clock is set to ``t_stop``), ``max_collisions`` or ``max_events`` were done, the
-#: collision log is full, an overlap broke the invariant (debug mode), or 10^5 events
+#: collision log is full, an overlap passed ``engine.overlap_tolerance`` (debug mode: the
+#: caller decides with the round-off allowance whether it breaks the invariant), or 10^5 events
 #: happened at one instant (time stalled).
 STOP_TIME, STOP_COLLISIONS, STOP_EVENTS, STOP_LOG_FULL, STOP_OVERLAP, STOP_STALLED = range(6)
 
@@ -1303,9 +1304,7 @@ def advance(
             ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
             if ov > diag[D_MAX_OVERLAP]:
                 diag[D_MAX_OVERLAP] = ov
-            # the allowance for round-off is only worked out when it is needed
-            if ov > tol and ov > tol + roundoff_allowance(te, pos, vel, tref, gx, gy):
-                counters[C_OVERLAP] += 1
+            if ov > tol:  # the caller adds the round-off allowance (overlap_allowed)
                 return STOP_OVERLAP
 
 
