@@ -29,10 +29,15 @@ KEY_LINE = re.compile(r'^_COMPILED_DEPS = "([0-9a-f]*)".*$', re.M)
 
 
 def _compiled(path: Path) -> bool:
-    """Whether the module defines numba-compiled functions (or intrinsics), or constants
-    that compiled code inlines (``_COMPILED_CONSTANTS = True``)."""
+    """Whether the module defines numba-compiled functions (or intrinsics, or overloads),
+    or constants that compiled code inlines (``_COMPILED_CONSTANTS = True``)."""
     text = path.read_text()
-    return "@njit" in text or "@intrinsic" in text or "\n_COMPILED_CONSTANTS = True" in text
+    return (
+        "@njit" in text
+        or "@intrinsic" in text
+        or "@overload(" in text
+        or "\n_COMPILED_CONSTANTS = True" in text
+    )
 
 
 def _module_file(package_dir: Path, dotted: str) -> Path | None:

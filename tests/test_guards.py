@@ -195,8 +195,8 @@ def test_an_accelerating_chute_stops_as_accelerating_stopped():
         assert w in msg, (w, msg)
     assert info.value.verdict == "accelerating, stopped"
     # looked at every 10 sqrt(R/g) at least: stopped soon after passing the limit
-    gx, gy = sim.state.gravity
-    _, vel = L.synchronized(sim.state.time, sim.state.pos, sim.state.vel, sim.state.tref, gx, gy)
+    st = sim.state
+    _, vel = L.synchronized(st.time, st.pos, st.vel, st.tref, st.gravity)
     rms = math.sqrt(float(np.mean(np.sum(vel**2, axis=1))))
     assert 30.0 < rms < 30.0 + 10.0 * math.sin(math.radians(45.0)) + 5.0
 

@@ -46,13 +46,21 @@ A head-on collision of two equal smooth disks with ``e = 1`` exchanges their vel
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
+
+from .engine.vec import add, cross, dot, scale, sub
+
+_COMPILED_DEPS = "774b1d0ab959aced"  # numba cache key: tests/cache_keys.py
 
 if TYPE_CHECKING:
     from .config import CollisionsConfig
+
+_NO_NRT: Any = {"_nrt": False}  # as the loop that inlines the overloads below
 
 #: Columns of the pair-parameter table ``pair_params[si, sj, :]`` of species ``si``,
 #: ``sj`` (symmetric in ``si``, ``sj``), built by :func:`pair_table`.
@@ -119,7 +127,7 @@ def energy_loss(pn, pt, gn, gt, inv_mstar, inv_mt):
 
 
 @njit(cache=True, inline="always")
-def pair_collision(
+def _pair_collision_2d(
     nx,
     ny,
     vxi,
@@ -141,7 +149,7 @@ def pair_collision(
     elastic,
     vmin,
 ):
-    """A pair collision as the event loop applies it.
+    """A pair collision of disks, as :func:`pair_collision` applies it in 2D.
 
     ``(nx, ny)`` is the unit normal from ``i`` to ``j``, ``v*`` and ``w*`` the velocities
     and spins before, ``shv`` the x velocity of ``j``'s periodic image relative to ``j``
@@ -187,8 +195,9 @@ def pair_collision(
 
 
 @njit(cache=True, inline="always")
-def wall_collision(ny, vx, vy, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
-    """A collision with a plane wall at constant y, as the event loop applies it.
+def _wall_collision_2d(ny, vx, vy, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
+    """A disk's collision with a plane wall at constant y, as :func:`wall_collision`
+    applies it in 2D.
 
     ``ny`` is the unit normal's y from the particle towards the wall (-1: a bottom wall),
     ``uw`` the wall's x velocity, ``e``, ``b``, ``mu``, ``closure`` (``CLOSURE_*``) the
@@ -224,6 +233,171 @@ def wall_collision(ny, vx, vy, w, uw, r, m, inertia, e, b, mu, closure, elastic,
     w1 = w + dspin
     e1 = 0.5 * m * ((vx1 - uw) ** 2 + vy1**2) + 0.5 * inertia * w1**2
     return vx1, vy1, w1, px, py, gn, gt, e0 - e1, floored
+
+
+@njit(cache=True, inline="always")
+def _pair_collision_3d(
+    n, vi, vj, shv, wi, wj, ri, rj, mi, mj, ii, ij, pair_params, si, sj, elastic, vmin
+):
+    """A pair collision of rough spheres (Walton's rule), as :func:`pair_collision`
+    applies it in 3D: the same closure as for disks, with the slip a vector in the
+    tangent plane and the spins vectors (``docs/model.md``, "Collisions")."""
+    e = 1.0 if elastic else pair_params[si, sj, P_E]
+    b = pair_params[si, sj, P_B]
+    mu = pair_params[si, sj, P_MU]
+    gv = (vi[0] - vj[0] - shv, vi[1] - vj[1], vi[2] - vj[2])
+    gn = dot(gv, n)
+    sep = e * gn
+    floored = sep < vmin
+    if floored:
+        sep = vmin
+    # slip of the contact points: g = v_i - v_j + (R_i w_i + R_j w_j) x n, tangential part
+    g = add(gv, cross(add(scale(wi, ri), scale(wj, rj)), n))
+    gt_vec = sub(g, scale(n, dot(g, n)))
+    gt = math.sqrt(dot(gt_vec, gt_vec))
+    inv_mstar = 1.0 / mi + 1.0 / mj
+    pn = (gn + sep) / inv_mstar
+    inv_mt = inv_mstar + ri * ri / ii + rj * rj / ij
+    pt = (1.0 + b) * gt / inv_mt  # magnitude of the tangential impulse, along the slip
+    cap = mu * pn
+    if abs(pt) > cap:
+        pt = cap if gt > 0.0 else -cap
+    pt_vec = scale(gt_vec, pt / gt) if gt > 0.0 else (0.0, 0.0, 0.0)
+    p = add(scale(n, pn), pt_vec)
+    torque = cross(n, pt_vec)  # n x P: the spins' change per unit R / I
+    de = energy_loss(pn, pt, gn, gt, inv_mstar, inv_mt)
+    return (
+        sub(vi, scale(p, 1.0 / mi)),
+        add(vj, scale(p, 1.0 / mj)),
+        sub(wi, scale(torque, ri / ii)),
+        sub(wj, scale(torque, rj / ij)),
+        p,
+        gn,
+        gt,
+        de,
+        floored,
+    )
+
+
+@njit(cache=True, inline="always")
+def _wall_collision_3d(ny, v, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
+    """A sphere's collision with a plane wall at constant y, as :func:`wall_collision`
+    applies it in 3D: the wall is a sphere of infinite mass and zero radius at the
+    contact point, moving at ``(uw, 0, 0)``."""
+    if elastic:
+        e = 1.0
+    n = (0.0, ny, 0.0)
+    gv = (v[0] - uw, v[1], v[2])
+    gn = gv[1] * ny
+    sep = e * gn
+    floored = sep < vmin
+    if floored:
+        sep = vmin
+    g = add(gv, cross(scale(w, r), n))
+    gt_vec = sub(g, scale(n, dot(g, n)))
+    gt = math.sqrt(dot(gt_vec, gt_vec))
+    pn = (gn + sep) * m
+    if closure == CLOSURE_TYPE_B:  # the centre leaves with the wall's tangential velocity
+        pt_vec = (gv[0] * m, 0.0, gv[2] * m)
+        w1 = w
+    else:
+        inv_mt = 1.0 / m + r * r / inertia
+        pt = (1.0 + b) * gt / inv_mt
+        cap = mu * pn
+        if abs(pt) > cap:
+            pt = cap
+        pt_vec = scale(gt_vec, pt / gt) if gt > 0.0 else (0.0, 0.0, 0.0)
+        w1 = sub(w, scale(cross(n, pt_vec), r / inertia))
+    p = add(scale(n, pn), pt_vec)
+    v1 = sub(v, scale(p, 1.0 / m))
+    e0 = 0.5 * m * dot(gv, gv) + 0.5 * inertia * dot(w, w)
+    u1 = (v1[0] - uw, v1[1], v1[2])
+    e1 = 0.5 * m * dot(u1, u1) + 0.5 * inertia * dot(w1, w1)
+    return v1, w1, p, gn, gt, e0 - e1, floored
+
+
+def pair_collision(
+    n, vi, vj, shv, wi, wj, ri, rj, mi, mj, ii, ij, pair_params, si, sj, elastic, vmin
+):
+    """A pair collision as the event loop applies it, for disks or spheres.
+
+    ``n`` is the unit normal from ``i`` to ``j`` (a d-tuple), ``vi``, ``vj`` the
+    velocities and ``wi``, ``wj`` the spins before (floats in 2D, 3-tuples in 3D),
+    ``shv`` the x velocity of ``j``'s periodic image relative to ``j`` (Lees-Edwards;
+    else 0), ``pair_params[si, sj]`` the closure of the species pair. ``elastic`` (the TC
+    model) makes the normal closure elastic; the separation speed is raised to ``vmin``
+    if lower (the collapse guard).
+
+    Returns ``(vi, vj, wi, wj, p, gn, gt, de, floored)``: the new velocities and spins,
+    the impulse on ``j`` (m sqrt(gR)), the normal approach speed and the tangential slip
+    before (sqrt(gR); in 3D the slip's magnitude), the energy dissipated (m g R) and
+    whether the floor applied. Compiled code only: the 2D or 3D body is chosen from the
+    length of ``n`` when the caller is compiled.
+    """
+
+
+@overload(pair_collision, inline="always", jit_options=_NO_NRT)
+def _pair_collision(
+    n, vi, vj, shv, wi, wj, ri, rj, mi, mj, ii, ij, pair_params, si, sj, elastic, vmin
+):
+    if n.count == 3:
+        return _pair_collision_3d.py_func
+
+    def two(n, vi, vj, shv, wi, wj, ri, rj, mi, mj, ii, ij, pair_params, si, sj, elastic, vmin):
+        vxi, vyi, vxj, vyj, wi1, wj1, px, py, gn, gt, de, floored = _pair_collision_2d(
+            n[0],
+            n[1],
+            vi[0],
+            vi[1],
+            vj[0],
+            vj[1],
+            shv,
+            wi,
+            wj,
+            ri,
+            rj,
+            mi,
+            mj,
+            ii,
+            ij,
+            pair_params,
+            si,
+            sj,
+            elastic,
+            vmin,
+        )
+        return (vxi, vyi), (vxj, vyj), wi1, wj1, (px, py), gn, gt, de, floored
+
+    return two
+
+
+def wall_collision(ny, v, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
+    """A collision with a plane wall at constant y, as the event loop applies it, for a
+    disk or a sphere.
+
+    ``ny`` is the unit normal's y from the particle towards the wall (-1: a bottom wall),
+    ``v`` the velocity (a d-tuple) and ``w`` the spin (a float in 2D, a 3-tuple in 3D),
+    ``uw`` the wall's x velocity, ``e``, ``b``, ``mu``, ``closure`` (``CLOSURE_*``) the
+    wall's closure; ``elastic`` and ``vmin`` as in :func:`pair_collision`.
+
+    Returns ``(v, w, p, gn, gt, de, floored)``: the new velocity and spin, the impulse on
+    the wall, the approach speeds before, and the energy dissipated in the wall's frame
+    (where the wall does no work). Compiled code only.
+    """
+
+
+@overload(wall_collision, inline="always", jit_options=_NO_NRT)
+def _wall_collision(ny, v, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
+    if v.count == 3:
+        return _wall_collision_3d.py_func
+
+    def two(ny, v, w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin):
+        vx1, vy1, w1, px, py, gn, gt, de, floored = _wall_collision_2d(
+            ny, v[0], v[1], w, uw, r, m, inertia, e, b, mu, closure, elastic, vmin
+        )
+        return (vx1, vy1), w1, (px, py), gn, gt, de, floored
+
+    return two
 
 
 def pair_table(c: CollisionsConfig, species: list[str] | None = None) -> np.ndarray:

@@ -73,6 +73,7 @@ OMITTED_AT_DEFAULT: tuple[tuple[str, str, Any], ...] = (
     ("", "species", []),
     ("collisions", "pairs", []),
     ("initial", "arrangement", "mixed"),
+    ("system", "dimensions", 2),
 )
 #: Hex digits of :meth:`Config.run_key` (a sweep's run directory names).
 RUN_KEY_LENGTH = 16
@@ -153,6 +154,15 @@ class SystemConfig(_Section):
         description="couette only: relative wall speed U; the bottom wall moves at "
         "-U/2 and the top wall at +U/2 along x (sqrt(gR)); replaces walls.*.velocity",
     )
+    dimensions: Literal[2, 3] = Field(
+        2, description="2: disks in the x-y plane; 3: spheres, periodic along z as well"
+    )
+    width: float | None = Field(
+        None,
+        gt=0,
+        description="3D only: the period W along z, in R; default: length (a box sized by "
+        "solid_fraction: the cube's side)",
+    )
 
     @property
     def g(self) -> float:
@@ -167,7 +177,11 @@ class ParticlesConfig(_Section):
     radius: float = Field(1.0, gt=0, description="disk radius, in R")
     mass: float = Field(1.0, gt=0, description="disk mass, in m")
     inertia_factor: float = Field(
-        0.5, gt=0, le=1, description="k in I = k m R^2 (the paper's beta; 1/2 for a disk)"
+        0.5,
+        gt=0,
+        le=1,
+        description="k in I = k m R^2 (the paper's beta): 1/2 for a uniform disk; in 3D "
+        "the default is 2/5, a solid sphere (2/3: a thin shell)",
     )
 
 
@@ -330,6 +344,9 @@ class InitialConfig(_Section):
         "default 5 for a chute, 0 otherwise",
     )
     spin: float = Field(3.0, ge=0, description="scale of the random spin (sqrt(g/R))")
+    layers: int | None = Field(
+        None, ge=1, description="3D only: lattice layers along z; default: columns"
+    )
     arrangement: Literal["mixed", "small_on_top", "large_on_top"] = Field(
         "mixed",
         description="mixtures: species at random over the lattice, or stacked by radius",
@@ -555,6 +572,7 @@ class Config(_Section):
     @model_validator(mode="after")
     def _consistent(self) -> Config:
         s = self.system
+        self._check_dimensions()
         self._check_species()
         r = self.max_radius
         if s.length <= 2 * r:
@@ -652,7 +670,8 @@ class Config(_Section):
         d = 2 * self.max_radius
         w = max(d, self.engine.cell_size or d)
         lx = self.box_size[0]
-        return max(1, math.floor(lx / w)) * max(1, math.floor(_grid_height(self) / w))
+        nz = 1 if self.period_z is None else max(1, math.floor(self.period_z / w))
+        return max(1, math.floor(lx / w)) * max(1, math.floor(_grid_height(self) / w)) * nz
 
     def memory_estimate(self, measure: bool = True) -> int:
         """About how many bytes a run of this config needs at most: the disks, the cell
@@ -758,8 +777,59 @@ class Config(_Section):
 
     # -- derived geometry -------------------------------------------------------------
     @property
+    def dim(self) -> int:
+        """2 (disks) or 3 (spheres): ``system.dimensions``."""
+        return self.system.dimensions
+
+    @property
+    def layers(self) -> int:
+        """Lattice layers along z: ``initial.layers`` (default: columns) in 3D, 1 in 2D."""
+        if self.dim == 2:
+            return 1
+        return self.initial.layers or self.initial.columns
+
+    @property
     def n_particles(self) -> int:
-        return self.initial.rows * self.initial.columns
+        return self.initial.rows * self.initial.columns * self.layers
+
+    @property
+    def period_z(self) -> float | None:
+        """The period along z (3D), in R; None in 2D."""
+        s = self.system
+        if self.dim == 2:
+            return None
+        if s.width is not None:
+            return s.width
+        if s.kind in ("box", "shear") and s.solid_fraction is not None:
+            return self.box_size[0]
+        return s.length
+
+    def _check_dimensions(self) -> None:
+        s = self.system
+        if self.dim == 2:
+            for name, v in (("system.width", s.width), ("initial.layers", self.initial.layers)):
+                if v is not None:
+                    raise ValueError(f"{name} = {v} is for system.dimensions = 3 (spheres)")
+            return
+        if "inertia_factor" not in self.particles.model_fields_set:
+            self.particles.inertia_factor = 0.4  # a solid sphere (2/5), not a disk's 1/2
+        if self.species:
+            raise ValueError(
+                "species: mixtures of spheres (system.dimensions = 3) are not supported yet; "
+                "use one species ([particles]) in 3D, or system.dimensions = 2"
+            )
+        if s.solid_fraction is not None and s.solid_fraction >= 0.7405:
+            raise ValueError(
+                f"system.solid_fraction = {s.solid_fraction}: spheres pack at most "
+                "pi/sqrt(18) = 0.7405 (a 3D box); allowed: 0 < solid_fraction < 0.7405"
+            )
+        if s.width is not None and s.width <= 2 * self.particles.radius:
+            raise ValueError(
+                f"system.width = {s.width}: the period must be longer than a diameter "
+                f"({2 * self.particles.radius})"
+            )
+        if s.solid_fraction is not None and s.width is not None:
+            raise ValueError("system: give either width or solid_fraction for a 3D box")
 
     # -- species ----------------------------------------------------------------------
     def species_list(self) -> list[SpeciesConfig]:
@@ -814,7 +884,10 @@ class Config(_Section):
 
     @property
     def solid_area(self) -> float:
-        """The disks' total area (the expected one with spread radii), in R^2."""
+        """The disks' total area (the expected one with spread radii), in R^2; in 3D the
+        spheres' total volume, in R^3."""
+        if self.dim == 3:
+            return self.n_particles * 4.0 / 3.0 * math.pi * self.particles.radius**3
         if not self.species:
             return self.n_particles * math.pi * self.particles.radius**2
         return sum(
@@ -895,7 +968,7 @@ class Config(_Section):
             return s.length, math.inf
         if s.kind in ("box", "shear") and s.solid_fraction is not None:
             area = self.solid_area / s.solid_fraction
-            side = math.sqrt(area)
+            side = area ** (1.0 / 3.0) if self.dim == 3 else math.sqrt(area)
             return side, side
         if s.kind in ("box", "shear") and s.height is None:
             return s.length, s.length
@@ -946,6 +1019,21 @@ class Config(_Section):
                 f"initial.rows = {ini.rows} at spacing {ay:.4g} R needs {ini.rows * ay:.4g} R, "
                 f"more than the height {ly:.4g} R"
             )
+        lz = self.period_z
+        if lz is not None:
+            az = lz / self.layers
+            if az < d:
+                raise ValueError(
+                    f"initial.layers = {self.layers} along the period {lz:.4g} R (system.width) "
+                    f"have spacing {az:.4g} R, less than a diameter ({d} R): the spheres "
+                    "overlap; use fewer layers or a wider box"
+                )
+            if az <= d * (1 + 1e-12):
+                raise ValueError(
+                    f"initial.layers = {self.layers} at spacing {az:.4g} R (one diameter) "
+                    f"close each line along z into a ring of touching spheres across the "
+                    f"period ({lz:.4g} R): use fewer layers or a wider system.width"
+                )
 
     # -- files ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -1029,6 +1117,9 @@ def _default(model: type[BaseModel], name: str) -> Any:
 
 
 def ini_text(cfg: Config) -> str:
+    if cfg.dim == 3:
+        i = cfg.initial
+        return f"rows x columns x layers = {i.rows:,d} x {i.columns:,d} x {cfg.layers:,d}"
     return f"rows x columns = {cfg.initial.rows:,d} x {cfg.initial.columns:,d}"
 
 

@@ -23,6 +23,8 @@ def perturbed_lattice(config: Config) -> State:
     >>> s.n, s.positions.shape, bool(s.positions[:, 1].min() > 1.0)
     (40, (40, 2), True)
     """
+    if config.dim == 3:
+        return _lattice_3d(config)
     ini = config.initial
     rng = np.random.default_rng(config.seed)
     n = config.n_particles
@@ -59,6 +61,56 @@ def perturbed_lattice(config: Config) -> State:
         (lx, ly),
         gravity_vector(config),
         species=species,
+    )
+
+
+def _lattice_3d(config: Config) -> State:
+    """Spheres: ``rows x columns x layers`` sites (rows along y from the bottom, columns
+    along x, layers along z), each displaced at random within the free gap, with random
+    velocity components and spin components as in 2D.
+
+    >>> s = _lattice_3d(Config(system={"dimensions": 3}, initial={"rows": 2, "columns": 3}))
+    >>> s.n, s.pos.shape, s.spin.shape, s.box[2]
+    (18, (18, 3), (18, 3), 10.0)
+    """
+    ini = config.initial
+    rng = np.random.default_rng(config.seed)
+    n = config.n_particles
+    p = config.particles
+    r = p.radius
+    radius = np.full(n, r)
+    mass = np.full(n, p.mass)
+    inertia = p.inertia_factor * mass * radius**2
+    ax, ay = config.lattice_spacing()
+    lx, ly = config.box_size
+    lz = config.period_z
+    assert lz is not None
+    az = lz / config.layers
+    row, layer, col = np.meshgrid(
+        np.arange(ini.rows), np.arange(config.layers), np.arange(ini.columns), indexing="ij"
+    )
+    pos = np.column_stack(
+        [(col.ravel() + 0.5) * ax, (row.ravel() + 0.5) * ay, (layer.ravel() + 0.5) * az]
+    )
+    d = ini.perturbation * (min(ax, ay, az) - 2 * r) / 2
+    pos += rng.uniform(-d, d, size=(n, 3))
+    if ini.distribution == "uniform":
+        vel = rng.uniform(-ini.velocity, ini.velocity, size=(n, 3))
+    else:
+        vel = rng.normal(0.0, ini.velocity, size=(n, 3))
+    spin = rng.uniform(-ini.spin, ini.spin, size=(n, 3)) / radius[:, None]
+    u0 = ini.flow_velocity
+    if u0 is None:
+        u0 = 5.0 if config.system.kind == "chute" else 0.0
+    vel[:, 0] += u0
+    if config.system.kind in ("box", "shear"):
+        vel -= vel.mean(axis=0)
+    if config.system.kind == "shear":
+        vel[:, 0] += config.system.shear_rate * (pos[:, 1] - ly / 2)
+    pos[:, 0] %= lx
+    pos[:, 2] %= lz
+    return State(
+        pos, vel, spin, radius, mass, inertia, (lx, ly, lz), (*gravity_vector(config), 0.0)
     )
 
 

@@ -290,6 +290,7 @@ def execute(
     output directory is checked for writing (and for the free space two checkpoints take,
     the measurement's included) before any work starts. Returns the summary."""
     check_memory(config, measure)  # before any work: a system the machine cannot hold
+    _check_dimensions(config, measure, trajectory)
     if not measure and config.run.collisions is None and config.run.time is None:
         raise ConfigError(
             'run.collisions = "none" and no run.time: without the measurement '
@@ -303,6 +304,23 @@ def execute(
             )
         return _execute_into(
             config, out_dir, progress, observers, measure, checkpoint, trajectory, sig, overwrite
+        )
+
+
+def _check_dimensions(config: Config, measure: bool, trajectory: float | None) -> None:
+    """Refuse, before any work, what a run of spheres cannot do yet."""
+    if config.dim == 2:
+        return
+    traj = trajectory if trajectory is not None else config.output.trajectory_interval
+    if measure or traj:
+        what = "the standard measurement (profiles, stress, steady state, figures)"
+        if not measure:
+            what = "the GSD trajectory (output.trajectory_interval)"
+        raise ConfigError(
+            f"system.dimensions = 3: {what} is 2D only for now. Spheres run in the engine: "
+            "from Python, granflow.Simulation(config) or granflow.runner.execute(config, "
+            "out, measure=False) (checkpoints and exact resume included, no trajectory), "
+            "and in granflow validate; or use system.dimensions = 2"
         )
 
 

@@ -214,6 +214,8 @@ class Simulation:
         # the config is the one source of truth for the geometry and gravity
         self.state.gravity = self.boundary.gravity
         self.state.box = (self.boundary.lx, self.config.box_size[1])
+        if self.boundary.lz is not None:
+            self.state.box = (*self.state.box, self.boundary.lz)
         self._check_state()
         e = self.config.engine
         gf, gi, walls = self.boundary.compile(
@@ -278,7 +280,8 @@ class Simulation:
         self._schedule(a)
         self._attached.append(a)
         if getattr(observer, "wants_log", False) and self._log.shape[0] == 0:
-            self._log = np.zeros((self.config.engine.log_capacity, R.N_LOG))
+            width = R.log_width(self.config.dim)
+            self._log = np.zeros((self.config.engine.log_capacity, width))
         attach = observer_method(observer, "attach")
         if attach is not None:
             attach(self)
@@ -567,8 +570,7 @@ class Simulation:
         mv = cfg.run.max_velocity
         if mv is None and s.kind != "chute":
             return
-        gx, gy = st.gravity
-        pos, vel = L.synchronized(st.time, st.pos, st.vel, st.tref, gx, gy)
+        pos, vel = L.synchronized(st.time, st.pos, st.vel, st.tref, st.gravity)
         rms = math.sqrt(float(np.mean(np.sum(vel * vel, axis=1))))
         u = float(np.mean(vel[:, 0]))
         where = f"at t = {st.time:.6g} ({self.collisions:,d} collisions)"
@@ -690,6 +692,10 @@ class Simulation:
         st = self.state
         if st.n == 0:
             raise ValueError("state: no particles")
+        if st.dim != self.config.dim:
+            raise ValueError(
+                f"state: {st.dim}D particles, but system.dimensions = {self.config.dim}"
+            )
         if not (
             np.all(np.isfinite(st.pos))
             and np.all(np.isfinite(st.vel))
@@ -702,6 +708,11 @@ class Simulation:
 
 def boundary_from_config(config: Config, state: State) -> boundaries.Boundary:
     """The :class:`~granflow.boundaries.Boundary` a config describes."""
+    b = _boundary_2d(config, state)
+    return b if config.period_z is None else b.in_3d(config.period_z)
+
+
+def _boundary_2d(config: Config, state: State) -> boundaries.Boundary:
     s = config.system
     wb = config.walls.bottom
     lx, ly = config.box_size

@@ -6,9 +6,11 @@ The synchronized views (:attr:`State.positions`, :attr:`State.velocities`) extra
 every particle along its free-flight parabola to :attr:`State.time`; they are copies, so
 reading them never perturbs the run.
 
-Units: R, m, sqrt(gR), sqrt(R/g); spin in sqrt(g/R), counter-clockwise positive.
-x is wrapped into the primary period ``[0, Lx)``; ``wrap[i]`` counts the periods particle
-``i`` has been wrapped by, so :attr:`State.unwrapped_positions` is continuous in time.
+Units: R, m, sqrt(gR), sqrt(R/g); spin in sqrt(g/R). Disks (``dim = 2``) have a scalar
+spin, counter-clockwise positive; spheres (``dim = 3``) a spin vector.
+x (and z in 3D) is wrapped into the primary period ``[0, Lx)``; ``wrap[i]`` counts the
+periods particle ``i`` has been wrapped by, so :attr:`State.unwrapped_positions` is
+continuous in time.
 
 Rows are in storage order, not in particle order: a large system's particles are
 re-ordered in memory by cell when its run starts and now and then afterwards
@@ -29,11 +31,14 @@ from .engine.loop import synchronized
 
 @dataclass
 class State:
-    """Per-particle arrays (``N`` rows; ``dim = 2`` columns for vectors) and the clock.
+    """Per-particle arrays (``N`` rows; ``dim`` = 2 or 3 columns for vectors) and the
+    clock.
 
-    ``inertia`` is the moment of inertia ``I = k m R^2`` of each disk; ``species`` indexes
-    the pair-closure table (all 0 for a one-species system); ``tag`` is each row's
-    particle id (default ``0 .. N-1``).
+    The dimension is the length of ``box`` (``(Lx, Ly)`` or ``(Lx, Ly, Lz)``); ``pos``,
+    ``vel`` are ``(N, dim)``, ``spin`` is ``(N,)`` for disks and ``(N, 3)`` for spheres,
+    ``gravity`` has ``dim`` components. ``inertia`` is the moment of inertia
+    ``I = k m R^2`` of each particle; ``species`` indexes the pair-closure table (all 0
+    for a one-species system); ``tag`` is each row's particle id (default ``0 .. N-1``).
     """
 
     pos: np.ndarray
@@ -42,8 +47,8 @@ class State:
     radius: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
-    box: tuple[float, float]
-    gravity: tuple[float, float] = (0.0, 0.0)
+    box: tuple[float, ...]
+    gravity: tuple[float, ...] = (0.0, 0.0)
     species: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
     tref: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
     wrap: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
@@ -52,9 +57,14 @@ class State:
 
     def __post_init__(self) -> None:
         n = len(self.radius)
+        d = len(self.box)
+        if d not in (2, 3):
+            raise ValueError(f"State.box: {self.box!r} has {d} lengths; 2 (disks) or 3 (spheres)")
+        self.box = tuple(float(b) for b in self.box)
         self.pos = np.ascontiguousarray(self.pos, dtype=np.float64).reshape(n, -1)
         self.vel = np.ascontiguousarray(self.vel, dtype=np.float64).reshape(n, -1)
-        self.spin = np.ascontiguousarray(self.spin, dtype=np.float64).reshape(n)
+        spin_shape = (n,) if d == 2 else (n, 3)
+        self.spin = np.ascontiguousarray(self.spin, dtype=np.float64).reshape(spin_shape)
         self.radius = np.ascontiguousarray(self.radius, dtype=np.float64)
         self.mass = np.ascontiguousarray(self.mass, dtype=np.float64).reshape(n)
         self.inertia = np.ascontiguousarray(self.inertia, dtype=np.float64).reshape(n)
@@ -70,13 +80,20 @@ class State:
                 raise ValueError(f"State.tag: must be a permutation of 0 .. {n - 1}")
         if self.wrap is None:
             self.wrap = np.zeros((n, self.pos.shape[1]), dtype=np.int64)
-        self.gravity = (float(self.gravity[0]), float(self.gravity[1]))
+        g = tuple(float(x) for x in self.gravity)
+        if len(g) == 2 and d == 3:
+            g = (*g, 0.0)
+        if len(g) != d:
+            raise ValueError(f"State.gravity: {self.gravity!r} must have {d} components")
+        self.gravity = g
         for name in ("radius", "mass", "inertia"):
             a = getattr(self, name)
             if not np.all(np.isfinite(a)) or np.any(a <= 0):
                 raise ValueError(f"State.{name}: every value must be finite and > 0")
-        if self.pos.shape != (n, 2) or self.vel.shape != (n, 2):
-            raise ValueError(f"State.pos/vel: expected shape ({n}, 2), got {self.pos.shape}")
+        if self.pos.shape != (n, d) or self.vel.shape != (n, d):
+            raise ValueError(
+                f"State.pos/vel: expected shape ({n}, {d}), got {self.pos.shape}, {self.vel.shape}"
+            )
 
     @property
     def n(self) -> int:
@@ -104,13 +121,15 @@ class State:
         return float(self.clock[0])
 
     def _sync(self) -> tuple[np.ndarray, np.ndarray]:
-        return synchronized(self.time, self.pos, self.vel, self.tref, *self.gravity)
+        return synchronized(self.time, self.pos, self.vel, self.tref, self.gravity)
 
     @property
     def positions(self) -> np.ndarray:
-        """Positions at :attr:`time` (copy), x in the primary period ``[0, Lx)``."""
+        """Positions at :attr:`time` (copy), x (and z) in the primary period ``[0, L)``."""
         p = self._sync()[0]
         p[:, 0] %= self.box[0]
+        if self.dim == 3:
+            p[:, 2] %= self.box[2]
         return p
 
     @property
@@ -122,18 +141,21 @@ class State:
     def unwrapped_positions(self) -> np.ndarray:
         """Positions at :attr:`time` with the periodic wraps undone."""
         p = self._sync()[0]
-        lx, ly = self.box
+        lx, ly = self.box[:2]
         p[:, 0] += self.wrap[:, 0] * lx
         if np.isfinite(ly):
             p[:, 1] += self.wrap[:, 1] * ly
+        if self.dim == 3:
+            p[:, 2] += self.wrap[:, 2] * self.box[2]
         return p
 
     def kinetic_energy(self) -> tuple[float, float]:
         """``(translational, rotational)`` kinetic energy at :attr:`time`, in m g R."""
         v = self.velocities
+        w2 = self.spin**2 if self.spin.ndim == 1 else np.sum(self.spin**2, axis=1)
         return (
             0.5 * float(np.sum(self.mass * np.sum(v * v, axis=1))),
-            0.5 * float(np.sum(self.inertia * self.spin**2)),
+            0.5 * float(np.sum(self.inertia * w2)),
         )
 
     def potential_energy(self) -> float:

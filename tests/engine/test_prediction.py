@@ -11,7 +11,14 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from granflow.engine.prediction import exit_lower, exit_upper, pair_time
+from granflow.engine.prediction import exit_lower, exit_upper
+from granflow.engine.prediction import pair_time as pair_time_d
+
+
+def pair_time(dx, dy, dvx, dvy, sigma) -> float:
+    """The kernel for disks: relative position and velocity as 2-tuples."""
+    return pair_time_d((dx, dy), (dvx, dvy), sigma)
+
 
 INF = math.inf
 EPS = np.finfo(float).eps
@@ -290,3 +297,18 @@ def test_exit_lower_floor_round_off_penetration_example():
     # a disk 1e-15 R into the floor, moving down at 1e-9 sqrt(gR), g = 1 down: the wall
     # event is now (d = y - R = -1e-15, v = -1e-9, a = -1)
     assert exit_lower(-1e-15, -1e-9, -1.0) == 0.0
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_pair_time_of_spheres_is_a_contact_and_in_the_plane_is_the_disks(seed):
+    rng = np.random.default_rng(seed)
+    dr = rng.normal(size=3) * 3.0
+    dv = -dr / np.linalg.norm(dr) * 2.0 + rng.normal(size=3) * 0.3
+    sigma = 1.5
+    t = pair_time_d(tuple(dr), tuple(dv), sigma)
+    if math.isfinite(t) and t > 0:
+        d = dr + dv * t
+        assert float(np.linalg.norm(d)) == pytest.approx(sigma, rel=1e-12)
+        assert float(d @ dv) < 0  # met while approaching
+    flat = (dr[0], dr[1], 0.0), (dv[0], dv[1], 0.0)
+    assert pair_time_d(*flat, sigma) == pair_time(dr[0], dr[1], dv[0], dv[1], sigma)

@@ -8,7 +8,7 @@ import pytest
 from granflow.validate import CHECKS, _core
 from tests.conftest import SLOW_SCALE
 
-SIZE_DEPENDENT = [c for c in CHECKS if c.group in ("elastic box", "cooling", "chute")]
+SIZE_DEPENDENT = [c for c in CHECKS if c.group in ("elastic box", "cooling", "chute", "spheres")]
 
 
 @pytest.mark.slow

@@ -1,9 +1,10 @@
 """Boundaries: the geometry of a run as data, kept out of the event loop.
 
 A :class:`Boundary` is the period along x, either a period along y or a set of flat walls,
-and gravity. It compiles to the small arrays the event loop reads (``geom_f``, ``geom_i``,
-``walls``); the loop itself only knows "periodic images", "walls at y = const" and
-"gravity", so a new geometry is a new factory here, not a change to the loop.
+in 3D a period along z, and gravity. It compiles to the small arrays the event loop reads
+(``geom_f``, ``geom_i``, ``walls``); the loop itself only knows "periodic images", "walls
+at y = const" and "gravity", so a new geometry is a new factory here, not a change to the
+loop.
 
 Factories: :func:`chute` (periodic x, bottom wall, open top, gravity at alpha),
 :func:`box` (periodic x and y), :func:`couette` (two walls moving along x),
@@ -13,7 +14,7 @@ Factories: :func:`chute` (periodic x, bottom wall, open top, gravity at alpha),
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -51,15 +52,27 @@ class Wall:
 class Boundary:
     """Periodic in x with period ``lx``; in y periodic with period ``ly`` if
     ``periodic_y``, else bounded by ``walls`` (``ly`` is then the extent used for the cell
-    grid; particles above it are still followed, in the open top row of cells)."""
+    grid; particles above it are still followed, in the open top row of cells). In 3D
+    (``lz`` given) also periodic in z with period ``lz``; the walls are planes
+    ``y = const`` and gravity has three components (the third usually 0)."""
 
     kind: str
     lx: float
     ly: float
     periodic_y: bool
-    gravity: tuple[float, float] = (0.0, 0.0)
+    gravity: tuple[float, ...] = (0.0, 0.0)
     walls: tuple[Wall, ...] = field(default_factory=tuple)
     shear_velocity: float = 0.0  # Lees-Edwards: x velocity of the image above (periodic y)
+    lz: float | None = None  # 3D: the period along z
+
+    @property
+    def dim(self) -> int:
+        return 2 if self.lz is None else 3
+
+    def in_3d(self, lz: float) -> Boundary:
+        """The same boundary for spheres: periodic along z with period ``lz``."""
+        g = tuple(self.gravity)
+        return replace(self, lz=float(lz), gravity=(*g[:2], g[2] if len(g) == 3 else 0.0))
 
     @property
     def y0(self) -> float:
@@ -80,11 +93,18 @@ class Boundary:
         w = max(d, cell_size or d)
         nx = max(1, int(math.floor(self.lx / w)))
         ny = max(1, int(math.floor(self.ly / w)))
-        gf = np.zeros(L.N_GEOM_F)
-        gi = np.zeros(L.N_GEOM_I, dtype=np.int64)
+        three = self.lz is not None
+        gf = np.zeros(L.N_GEOM_F_3D if three else L.N_GEOM_F)
+        gi = np.zeros(L.N_GEOM_I_3D if three else L.N_GEOM_I, dtype=np.int64)
         gf[L.G_LX] = self.lx
         gf[L.G_LY] = self.ly
-        gf[L.G_GX], gf[L.G_GY] = self.gravity
+        gf[L.G_GX], gf[L.G_GY] = self.gravity[:2]
+        if self.lz is not None:
+            nz = max(1, int(math.floor(self.lz / w)))
+            gf[L.G_LZ] = self.lz
+            gf[L.G_GZ] = self.gravity[2] if len(self.gravity) == 3 else 0.0
+            gf[L.G_WZ] = self.lz / nz
+            gi[L.G_NZ] = nz
         gf[L.G_Y0] = self.y0
         gf[L.G_WX] = self.lx / nx
         gf[L.G_WY] = self.ly / ny

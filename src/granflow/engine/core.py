@@ -54,7 +54,8 @@ class EngineArrays:
 
     @classmethod
     def allocate(cls, n: int, geom_f, geom_i, walls, pair_params) -> EngineArrays:
-        ncell = int(geom_i[L.G_NX] * geom_i[L.G_NY])
+        dim = dimension_of(geom_i)
+        ncell = int(geom_i[L.G_NX] * geom_i[L.G_NY]) * (int(geom_i[L.G_NZ]) if dim == 3 else 1)
         i64 = np.int64
         i32 = np.int32
         return cls(
@@ -74,7 +75,7 @@ class EngineArrays:
             pr_time=np.full(n, np.inf),
             pr_partner=np.full(n, -1, i32),
             pr_pcount=np.zeros(n, i32),
-            pr_img=np.zeros((n, 2), i32),
+            pr_img=np.zeros((n, dim), i32),
             queue_t=np.full(queue_size(n + 1), np.inf),
             queue_i=np.zeros(queue_size(n + 1), i32),
             counters=np.zeros(L.N_COUNTERS, i64),
@@ -83,6 +84,19 @@ class EngineArrays:
 
     def as_dict(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def dimension_of(geom_i: np.ndarray) -> int:
+    """The dimension a compiled geometry is for: 3 if it has cell layers along z."""
+    return 3 if len(geom_i) == L.N_GEOM_I_3D else 2
+
+
+def gravity_of(eng: EngineArrays) -> tuple[float, ...]:
+    """Gravity as the kernels take it: a d-tuple, from the compiled geometry."""
+    g = eng.geom_f
+    if dimension_of(eng.geom_i) == 3:
+        return (float(g[L.G_GX]), float(g[L.G_GY]), float(g[L.G_GZ]))
+    return (float(g[L.G_GX]), float(g[L.G_GY]))
 
 
 #: The state's per-particle arrays (pooled with the engine's, re-ordered together).
@@ -114,6 +128,7 @@ def initialize(state, eng: EngineArrays) -> None:
         state.wrap,
         eng.geom_f,
         eng.geom_i,
+        gravity_of(eng),
     )
     _call_loop(state, eng, _NO_LOG, state.time, 0, 0, True)
     L.start_queue(state.time, eng.ev_time, eng.queue_t, eng.queue_i, eng.geom_f, eng.geom_i)
@@ -227,7 +242,12 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     """
     n = state.n
     nx = int(eng.geom_i[L.G_NX])
-    order = np.argsort(z_order(eng.cell % nx, eng.cell // nx), kind="stable")
+    ny = int(eng.geom_i[L.G_NY])
+    cyz = eng.cell // nx
+    key = z_order(eng.cell % nx, cyz % ny)
+    if dimension_of(eng.geom_i) == 3:  # layer by layer along z, Z-order within a layer
+        key = key + ((cyz // ny).astype(np.uint64) << np.uint64(40))
+    order = np.argsort(key, kind="stable")
     new_row = np.empty(n, np.int64)
     new_row[order] = np.arange(n)
     for name in STATE_ARRAYS:
@@ -266,6 +286,7 @@ def max_overlap(state, eng: EngineArrays) -> float:
             eng.geom_f,
             eng.geom_i,
             eng.walls,
+            gravity_of(eng),
         )
     )
 
@@ -273,5 +294,5 @@ def max_overlap(state, eng: EngineArrays) -> float:
 def roundoff_allowance(state, eng: EngineArrays) -> float:
     """The overlap round-off alone can make now (R), which debug mode allows on top of
     ``engine.overlap_tolerance`` (:func:`granflow.engine.loop.roundoff_allowance`)."""
-    gx, gy = float(eng.geom_f[L.G_GX]), float(eng.geom_f[L.G_GY])
-    return float(L.roundoff_allowance(state.time, state.pos, state.vel, state.tref, gx, gy))
+    g = gravity_of(eng)
+    return float(L.roundoff_allowance(state.time, state.pos, state.vel, state.tref, g))

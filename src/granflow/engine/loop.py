@@ -60,17 +60,37 @@ from .records import (
     L_J,
     L_PX,
     L_PY,
+    L_PZ,
     L_RX,
     L_RY,
+    L_RZ,
     L_T,
     L_TC,
     L_XI,
     L_YI,
     L_YJ,
+    L_ZI,
+)
+from .vec import (
+    add,
+    cell_coords,
+    divide,
+    dot,
+    free_flight,
+    origin,
+    pick,
+    row,
+    set_row,
+    set_spin,
+    shift_x,
+    spin_of,
+    sub,
+    vec,
+    z_of,
 )
 from .walls import W_B, W_CLOSURE, W_E, W_MU, W_U, W_Y, contact_time, normal_y, overlap
 
-_COMPILED_DEPS = "1c6c6ddda8115171"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "d9288751f62b5531"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
 
@@ -101,6 +121,11 @@ G_GRID_V = 11  # velocity of the cell grid along x (the grid follows the mean fl
 G_GRID_X0 = 12  # grid origin at time G_GRID_T0
 G_GRID_T0 = 13
 N_GEOM_F = 14
+# ... and in 3D (spheres: periodic along z), after the 2D ones
+G_LZ = 14
+G_GZ = 15
+G_WZ = 16
+N_GEOM_F_3D = 17
 # geometry, integer parameters (geom_i)
 G_NX = 0
 G_NY = 1
@@ -108,6 +133,8 @@ G_YMODE = 2  # 0: walls / open in y, 1: periodic in y
 G_DEBUG = 3
 G_REGRID = 4  # collisions between updates of the grid velocity (0: never)
 N_GEOM_I = 5
+G_NZ = 5  # 3D: cell layers along z
+N_GEOM_I_3D = 6
 
 YMODE_OPEN = 0
 YMODE_PERIODIC = 1  # periodic in y; sliding (Lees-Edwards) if geom_f[G_LE_U] != 0
@@ -149,23 +176,30 @@ N_DIAG = 1
 
 
 @njit(cache=True)
-def _state_at(i, t, pos, vel, tref, gx, gy):
-    tau = t - tref[i]
-    vx = vel[i, 0]
-    vy = vel[i, 1]
-    x = pos[i, 0] + (vx + 0.5 * gx * tau) * tau
-    y = pos[i, 1] + (vy + 0.5 * gy * tau) * tau
-    return x, y, vx + gx * tau, vy + gy * tau
+def _state_at(i, t, pos, vel, tref, g):
+    """Particle ``i``'s position and velocity at time ``t`` (d-tuples), under gravity
+    ``g``."""
+    return free_flight(row(pos, i, g), row(vel, i, g), g, t - tref[i])
 
 
 @njit(cache=True)
-def _advance_particle(i, t, pos, vel, tref, gx, gy):
-    x, y, vx, vy = _state_at(i, t, pos, vel, tref, gx, gy)
-    pos[i, 0] = x
-    pos[i, 1] = y
-    vel[i, 0] = vx
-    vel[i, 1] = vy
+def _advance_particle(i, t, pos, vel, tref, g):
+    x, v = _state_at(i, t, pos, vel, tref, g)
+    set_row(pos, i, x)
+    set_row(vel, i, v)
     tref[i] = t
+
+
+@njit(cache=True)
+def _z_period(geom_f, g):
+    """The period along z (3D), or 0 (2D: the z terms of the kernels drop out)."""
+    return geom_f[G_LZ] if len(g) == 3 else 0.0
+
+
+@njit(cache=True)
+def _z_layers(geom_i, g):
+    """Cell layers along z: ``nz`` in 3D, the constant 1 in 2D."""
+    return geom_i[G_NZ] if len(g) == 3 else 1
 
 
 @njit(cache=True)
@@ -242,16 +276,17 @@ def _scan(
     i,
     t,
     xi,
-    yi,
-    vxi,
-    vyi,
+    vi,
     ri,
     cx,
     cy,
+    cz,
     dx0,
     dx1,
     dy0,
     dy1,
+    dz0,
+    dz1,
     pos,
     vel,
     radius,
@@ -262,22 +297,23 @@ def _scan(
     geom_f,
     geom_i,
     sigma_uni,
+    g,
 ):
-    """Earliest pair contact of ``i`` with the particles in cells ``cx+dx0..cx+dx1`` x
-    ``cy+dy0..cy+dy1`` (periodic images included). Returns (dt, j, Kx, Ky).
-    ``sigma_uni > 0``: every disk has this contact distance (equal radii), so the
-    neighbours' radii are not read."""
+    """Earliest pair contact of ``i`` (at ``xi`` with velocity ``vi``, d-tuples) with the
+    particles in cells ``cx+dx0..cx+dx1`` x ``cy+dy0..cy+dy1`` (x ``cz+dz0..cz+dz1`` in
+    3D; periodic images included). Returns (dt, j, K), ``K`` the image offset (a
+    d-tuple). ``sigma_uni > 0``: every particle has this contact distance (equal radii),
+    so the neighbours' radii are not read."""
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
-    gx = geom_f[G_GX]
-    gy = geom_f[G_GY]
+    lz = _z_period(geom_f, g)
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
+    nz = _z_layers(geom_i, g)
     periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
     best = INF
     bj = -1
-    bkx = 0
-    bky = 0
+    bk = vec(0, 0, 0, g)
     le = periodic_y and geom_f[G_LE_U] != 0.0
     dr = 0.0
     m = 0
@@ -285,34 +321,38 @@ def _scan(
     if le:
         dr, m, sc = _le_offset(t, geom_f, geom_i)
     ule = geom_f[G_LE_U]
-    for dcy in range(dy0, dy1 + 1):
-        ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
-        if not inside:
-            continue
-        lo = dx0
-        hi = dx1
-        if le and iy != 0:
-            lo, hi = _image_row(iy, sc, dx0, dx1)
-        for dcx in range(lo, hi + 1):
-            ncx = cx + dcx
-            ncx, ixc = _wrap_column(ncx, nx)
-            shx = ixc * lx + iy * dr
-            shv = iy * ule
-            j = head[ncy * nx + ncx]
-            while j >= 0:
-                if j != i:
-                    xj, yj, vxj, vyj = _state_at(j, t, pos, vel, tref, gx, gy)
-                    sig = sigma_uni if sigma_uni > 0.0 else ri + radius[j]
-                    tt = pair_time(
-                        xj + shx - xi, yj + iy * ly - yi, vxj + shv - vxi, vyj - vyi, sig
-                    )
-                    if tt < best:
-                        best = tt
-                        bj = j
-                        bkx = ixc - iy * m - wrap[j, 0] + wrap[i, 0]
-                        bky = iy - wrap[j, 1] + wrap[i, 1]
-                j = nxt[j]
-    return best, bj, bkx, bky
+    for dcz in range(dz0, dz1 + 1):  # one layer in 2D
+        ncz, izc = _wrap_column(cz + dcz, nz)  # z is periodic
+        for dcy in range(dy0, dy1 + 1):
+            ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
+            if not inside:
+                continue
+            lo = dx0
+            hi = dx1
+            if le and iy != 0:
+                lo, hi = _image_row(iy, sc, dx0, dx1)
+            for dcx in range(lo, hi + 1):
+                ncx = cx + dcx
+                ncx, ixc = _wrap_column(ncx, nx)
+                shift = vec(ixc * lx + iy * dr, iy * ly, izc * lz, g)
+                shv = iy * ule
+                j = head[(ncz * ny + ncy) * nx + ncx]
+                while j >= 0:
+                    if j != i:
+                        xj, vj = _state_at(j, t, pos, vel, tref, g)
+                        sig = sigma_uni if sigma_uni > 0.0 else ri + radius[j]
+                        tt = pair_time(sub(add(xj, shift), xi), sub(shift_x(vj, shv), vi), sig)
+                        if tt < best:
+                            best = tt
+                            bj = j
+                            bk = vec(
+                                ixc - iy * m - wrap[j, 0] + wrap[i, 0],
+                                iy - wrap[j, 1] + wrap[i, 1],
+                                izc - z_of(row(wrap, j, g)) + z_of(row(wrap, i, g)),
+                                g,
+                            )
+                    j = nxt[j]
+    return best, bj, bk
 
 
 @njit(cache=True, inline="always")
@@ -340,24 +380,22 @@ def _predict(
     walls,
     crossed,
     sigma_uni,
+    g,
 ):
     """Predict particle ``i``'s next event at time ``t`` and store it (not in the queue).
 
-    ``crossed = -1``: scan the whole 3x3 neighbourhood. ``crossed = d`` (0: -x, 1: +x,
-    2: -y, 3: +y) after a cell crossing in direction ``d``: i's trajectory is unchanged,
-    so if its stored best pair event is still valid only the newly adjacent row or column
-    of cells is scanned and the better of the two kept.
+    ``crossed = -1``: scan the whole 3x3 (3x3x3) neighbourhood. ``crossed = d`` (0: -x,
+    1: +x, 2: -y, 3: +y, 4: -z, 5: +z) after a cell crossing in direction ``d``: i's
+    trajectory is unchanged, so if its stored best pair event is still valid only the
+    newly adjacent row, column (or layer) of cells is scanned and the better of the two
+    kept.
     """
-    gx = geom_f[G_GX]
-    gy = geom_f[G_GY]
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
     periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
-    xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
+    xi, vi = _state_at(i, t, pos, vel, tref, g)
     ri = radius[i]
-    c = cell[i]
-    cx = c % nx
-    cy = c // nx
+    cx, cy, cz = cell_coords(cell[i], nx, ny, g)
 
     keep_pair = False
     if crossed >= 0:
@@ -366,29 +404,35 @@ def _predict(
         if periodic_y and geom_f[G_LE_U] != 0.0 and (cy == 0 or cy == ny - 1):
             keep_pair = False  # the sliding image rows are not covered by a partial scan
     dx0, dx1, dy0, dy1 = -1, 1, -1, 1
-    if keep_pair:  # only the row or column of cells that has just become adjacent
+    dz0, dz1 = (-1, 1) if len(g) == 3 else (0, 0)
+    if keep_pair:  # only the row, column or layer of cells that has just become adjacent
         if crossed == 0:
             dx1 = -1
         elif crossed == 1:
             dx0 = 1
         elif crossed == 2:
             dy1 = -1
-        else:
+        elif crossed == 3:
             dy0 = 1
-    best, bj, bkx, bky = _scan(
+        elif len(g) == 3 and crossed == 4:  # (a constant test: 2D has no z range)
+            dz1 = -1
+        elif len(g) == 3:
+            dz0 = 1
+    best, bj, bk = _scan(
         i,
         t,
         xi,
-        yi,
-        vxi,
-        vyi,
+        vi,
         ri,
         cx,
         cy,
+        cz,
         dx0,
         dx1,
         dy0,
         dy1,
+        dz0,
+        dz1,
         pos,
         vel,
         radius,
@@ -399,6 +443,7 @@ def _predict(
         geom_f,
         geom_i,
         sigma_uni,
+        g,
     )
     tpair = t + best
     if keep_pair:
@@ -406,24 +451,21 @@ def _predict(
         if pj >= 0 and pr_time[i] < tpair:
             tpair = pr_time[i]
             bj = pj
-            bkx = pr_img[i, 0]
-            bky = pr_img[i, 1]
+            bk = row(pr_img, i, bk)
     pr_time[i] = tpair
     pr_partner[i] = bj
     pr_pcount[i] = count[bj] if bj >= 0 else 0
-    pr_img[i, 0] = bkx
-    pr_img[i, 1] = bky
+    set_row(pr_img, i, bk)
 
     _finish(
         i,
         t,
         xi,
-        yi,
-        vxi,
-        vyi,
+        vi,
         ri,
         cx,
         cy,
+        cz,
         pr_time,
         pr_partner,
         pr_pcount,
@@ -434,6 +476,7 @@ def _predict(
         geom_f,
         geom_i,
         walls,
+        g,
     )
 
 
@@ -448,12 +491,11 @@ def _finish(
     i,
     t,
     xi,
-    yi,
-    vxi,
-    vyi,
+    vi,
     ri,
     cx,
     cy,
+    cz,
     pr_time,
     pr_partner,
     pr_pcount,
@@ -464,12 +506,15 @@ def _finish(
     geom_f,
     geom_i,
     walls,
+    g,
 ):
     """Choose i's next event: its stored best pair event, a wall, or a cell crossing."""
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
-    gy = geom_f[G_GY]
-    gx = geom_f[G_GX]
+    gx = g[0]
+    gy = g[1]
+    yi = xi[1]
+    vyi = vi[1]
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
     periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
@@ -488,8 +533,8 @@ def _finish(
 
     # --- cell crossings (x relative to the moving grid)
     wx = geom_f[G_WX]
-    xg = xi - _grid_x(t, geom_f)
-    vg = vxi - geom_f[G_GRID_V]
+    xg = xi[0] - _grid_x(t, geom_f)
+    vg = vi[0] - geom_f[G_GRID_V]
     x_hi = lx if cx == nx - 1 else (cx + 1) * wx
     tc = exit_upper(x_hi - xg, vg, gx)
     if t + tc < tbest:
@@ -516,6 +561,21 @@ def _finish(
             tbest = t + tc
             kind = EV_CELL
             partner = 2
+    if len(g) == 3:  # z is periodic: the grid's layers wrap around
+        nz = geom_i[G_NZ]
+        wz = geom_f[G_WZ]
+        zi = z_of(xi)
+        z_hi = geom_f[G_LZ] if cz == nz - 1 else (cz + 1) * wz
+        tc = exit_upper(z_hi - zi, z_of(vi), z_of(g))
+        if t + tc < tbest:
+            tbest = t + tc
+            kind = EV_CELL
+            partner = 5
+        tc = exit_lower(zi - cz * wz, z_of(vi), z_of(g))
+        if t + tc < tbest:
+            tbest = t + tc
+            kind = EV_CELL
+            partner = 4
 
     ev_time[i] = tbest
     ev_kind[i] = kind
@@ -554,15 +614,20 @@ def rebuild_cells(cell, head, nxt, prv):
 
 
 @njit(**KERNEL)
-def _cell_of(x, y, geom_f, geom_i):
-    """Cell of a point whose x is already relative to the grid origin."""
+def _cell_of(x, p, geom_f, geom_i):
+    """Cell of a point ``p`` (a d-tuple) whose x is ``x`` relative to the grid origin."""
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
     cx = int(math.floor(x / geom_f[G_WX]))
-    cy = int(math.floor((y - geom_f[G_Y0]) / geom_f[G_WY]))
+    cy = int(math.floor((p[1] - geom_f[G_Y0]) / geom_f[G_WY]))
     cx = min(max(cx, 0), nx - 1)
     cy = min(max(cy, 0), ny - 1)
-    return cy * nx + cx
+    c = cy * nx + cx
+    if len(p) == 3:
+        nz = geom_i[G_NZ]
+        cz = min(max(int(math.floor(z_of(p) / geom_f[G_WZ])), 0), nz - 1)
+        c += cz * nx * ny
+    return c
 
 
 @njit(**KERNEL)
@@ -585,6 +650,7 @@ def _regrid(
     geom_f,
     geom_i,
     walls,
+    g,
 ):
     """Let the cell grid follow the mean flow: set its velocity to the mean u now.
 
@@ -593,8 +659,7 @@ def _regrid(
     Without this a fast chute flow spends most events crossing cells.
     """
     n = pos.shape[0]
-    gx = geom_f[G_GX]
-    gy = geom_f[G_GY]
+    gx = g[0]
     um = 0.0
     for i in range(n):
         um += vel[i, 0] + gx * (t - tref[i])
@@ -602,18 +667,19 @@ def _regrid(
     geom_f[G_GRID_T0] = t
     geom_f[G_GRID_V] = um / n
     nx = geom_i[G_NX]
+    ny = geom_i[G_NY]
     for i in range(n):
-        xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
+        xi, vi = _state_at(i, t, pos, vel, tref, g)
+        cx, cy, cz = cell_coords(cell[i], nx, ny, g)
         _finish(
             i,
             t,
             xi,
-            yi,
-            vxi,
-            vyi,
+            vi,
             radius[i],
-            cell[i] % nx,
-            cell[i] // nx,
+            cx,
+            cy,
+            cz,
             pr_time,
             pr_partner,
             pr_pcount,
@@ -624,17 +690,18 @@ def _regrid(
             geom_f,
             geom_i,
             walls,
+            g,
         )
     queue_build(ev_time, qt, qi)
 
 
 @njit(**KERNEL)
-def _le_reenter(i, t, s, pos, vel, tref, wrap, geom_f, geom_i):
+def _le_reenter(i, t, s, pos, vel, tref, wrap, geom_f, geom_i, g):
     """Lees-Edwards: particle ``i`` has just left through the top (``s = +1``) or the
     bottom (``s = -1``) and its y was wrapped; move it to the matching image, x shifted by
     ``-s * dr`` and u by ``-s * U``, and keep the stored image offsets of every pending
     event valid (``wrap`` absorbs the whole periods). Returns its new cell column."""
-    _advance_particle(i, t, pos, vel, tref, geom_f[G_GX], geom_f[G_GY])
+    _advance_particle(i, t, pos, vel, tref, g)
     lx = geom_f[G_LX]
     dr, m, _ = _le_offset(t, geom_f, geom_i)
     x = pos[i, 0] - s * dr
@@ -672,25 +739,31 @@ def _next_epoch(t, geom_f):
 
 
 @njit(**KERNEL)
-def place_cells(t, pos, vel, tref, cell, head, nxt, prv, wrap, geom_f, geom_i):
+def place_cells(t, pos, vel, tref, cell, head, nxt, prv, wrap, geom_f, geom_i, g):
     """Bring every particle to time ``t``, wrap it into the grid's primary period (x in
-    [x0, x0 + Lx), x0 the grid's origin at ``t``) and rebuild the cell lists: the first
-    step of a start-up, followed by :func:`advance` with ``predict_all`` and
-    :func:`start_queue`."""
+    [x0, x0 + Lx), x0 the grid's origin at ``t``; z in [0, Lz) in 3D) and rebuild the cell
+    lists: the first step of a start-up, followed by :func:`advance` with ``predict_all``
+    and :func:`start_queue`. ``g`` is gravity, a d-tuple."""
     n = pos.shape[0]
     head[:] = -1
     geom_f[G_GRID_X0] = _grid_x(t, geom_f)
     geom_f[G_GRID_T0] = t
     lx = geom_f[G_LX]
     for i in range(n):
-        _advance_particle(i, t, pos, vel, tref, geom_f[G_GX], geom_f[G_GY])
+        _advance_particle(i, t, pos, vel, tref, g)
         xg = pos[i, 0] - geom_f[G_GRID_X0]  # wrap into the grid's primary period
         k = math.floor(xg / lx)
         if k != 0:
             pos[i, 0] -= k * lx
             wrap[i, 0] += k
             xg -= k * lx
-        _cell_insert(i, _cell_of(xg, pos[i, 1], geom_f, geom_i), cell, head, nxt, prv)
+        if len(g) == 3:
+            lz = geom_f[G_LZ]
+            k = math.floor(pos[i, 2] / lz)
+            if k != 0:
+                pos[i, 2] -= k * lz
+                wrap[i, 2] += k
+        _cell_insert(i, _cell_of(xg, row(pos, i, g), geom_f, geom_i), cell, head, nxt, prv)
 
 
 @njit(**KERNEL)
@@ -709,7 +782,7 @@ EPS = 2.0**-52
 
 
 @njit(**KERNEL)
-def roundoff_allowance(t, pos, vel, tref, gx, gy):
+def roundoff_allowance(t, pos, vel, tref, g):
     """How far round-off alone can make two disks that the engine brought into contact at
     time ``t`` overlap (R): ``ROUNDOFF_ULPS x eps x (X + V |t|)`` with ``eps = 2^-52``, X
     the largest coordinate and V the largest speed of any disk at ``t``.
@@ -723,24 +796,25 @@ def roundoff_allowance(t, pos, vel, tref, gx, gy):
     x = 0.0
     v = 0.0
     for i in range(pos.shape[0]):
-        xi, yi, vxi, vyi = _state_at(i, t, pos, vel, tref, gx, gy)
-        x = max(x, abs(xi), abs(yi))
-        v = max(v, math.sqrt(vxi * vxi + vyi * vyi))
+        xi, vi = _state_at(i, t, pos, vel, tref, g)
+        for c in xi:
+            x = max(x, abs(c))
+        v = max(v, math.sqrt(dot(vi, vi)))
     return ROUNDOFF_ULPS * EPS * (x + v * abs(t))
 
 
 @njit(**KERNEL)
-def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls):
+def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls, g):
     """Largest overlap ``(R_i + R_j) - |r_ij|`` (and wall penetration) at time ``t``, in R.
 
     Negative when nothing touches. ``O(N x neighbours)``; used by debug mode and tests.
     """
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
-    gx = geom_f[G_GX]
-    gy = geom_f[G_GY]
+    lz = _z_period(geom_f, g)
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
+    nz = _z_layers(geom_i, g)
     periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
     le = periodic_y and geom_f[G_LE_U] != 0.0
     dr = 0.0
@@ -748,34 +822,35 @@ def max_overlap(t, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, wall
     if le:
         dr, _, sc = _le_offset(t, geom_f, geom_i)
     worst = -INF
+    dz = 1 if len(g) == 3 else 0
     for i in range(pos.shape[0]):
-        xi, yi, _, _ = _state_at(i, t, pos, vel, tref, gx, gy)
+        xi, _ = _state_at(i, t, pos, vel, tref, g)
         ri = radius[i]
         for w in range(walls.shape[0]):
-            worst = max(worst, overlap(walls, w, yi, ri))
-        cx = cell[i] % nx
-        cy = cell[i] // nx
-        for dcy in range(-1, 2):
-            ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
-            if not inside:
-                continue
-            lo = -1
-            hi = 1
-            if le and iy != 0:
-                lo, hi = _image_row(iy, sc, -1, 1)
-            for dcx in range(lo, hi + 1):
-                ncx = cx + dcx
-                ncx, ixc = _wrap_column(ncx, nx)
-                shx = ixc * lx + iy * dr
-                j = head[ncy * nx + ncx]
-                while j >= 0:
-                    if j > i or (j != i and (ixc != 0 or iy != 0)):
-                        xj, yj, _, _ = _state_at(j, t, pos, vel, tref, gx, gy)
-                        dx = xj + shx - xi
-                        dy = yj + iy * ly - yi
-                        ov = ri + radius[j] - math.sqrt(dx * dx + dy * dy)
-                        worst = max(worst, ov)
-                    j = nxt[j]
+            worst = max(worst, overlap(walls, w, xi[1], ri))
+        cx, cy, cz = cell_coords(cell[i], nx, ny, g)
+        for dcz in range(-dz, dz + 1):
+            ncz, izc = _wrap_column(cz + dcz, nz)
+            for dcy in range(-1, 2):
+                ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
+                if not inside:
+                    continue
+                lo = -1
+                hi = 1
+                if le and iy != 0:
+                    lo, hi = _image_row(iy, sc, -1, 1)
+                for dcx in range(lo, hi + 1):
+                    ncx = cx + dcx
+                    ncx, ixc = _wrap_column(ncx, nx)
+                    shift = vec(ixc * lx + iy * dr, iy * ly, izc * lz, g)
+                    j = head[(ncz * ny + ncy) * nx + ncx]
+                    while j >= 0:
+                        if j > i or (j != i and (ixc != 0 or iy != 0 or izc != 0)):
+                            xj, _ = _state_at(j, t, pos, vel, tref, g)
+                            d = sub(add(xj, shift), xi)
+                            ov = ri + radius[j] - math.sqrt(dot(d, d))
+                            worst = max(worst, ov)
+                        j = nxt[j]
     return worst
 
 
@@ -829,10 +904,10 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
         diag,
     ) = arrays  # the order of granflow.engine.core.LOOP_FIELDS
 
+    g = pick(geom_f, G_GX, G_GY, G_GZ, origin(spin))  # gravity; its length is the dimension
     lx = geom_f[G_LX]
     ly = geom_f[G_LY]
-    gx = geom_f[G_GX]
-    gy = geom_f[G_GY]
+    lz = _z_period(geom_f, g)
     t_c = geom_f[G_TC]
     tc_on = t_c > 0.0
     one_species = pair_params.shape[0] == 1
@@ -853,6 +928,7 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
     regrid = geom_i[G_REGRID]
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
+    nz = _z_layers(geom_i, g)
     debug = geom_i[G_DEBUG] != 0
     log_cap = log.shape[0]
     n_coll = 0
@@ -932,21 +1008,20 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                             h = ck + dy * nx - 1
                             h = 0 if h < 0 else h
                             prefetch(head, h)
-                _advance_particle(i, te, pos, vel, tref, gx, gy)
-                _advance_particle(j, te, pos, vel, tref, gx, gy)
+                _advance_particle(i, te, pos, vel, tref, g)
+                _advance_particle(j, te, pos, vel, tref, g)
                 ix = pr_img[i, 0] + wrap[j, 0] - wrap[i, 0]
                 iy = pr_img[i, 1] + wrap[j, 1] - wrap[i, 1]
+                iz = z_of(row(pr_img, i, g)) + z_of(row(wrap, j, g)) - z_of(row(wrap, i, g))
                 shx = ix * lx
                 shv = 0.0
                 if iy != 0 and ule != 0.0:
                     dr, m, _ = _le_offset(te, geom_f, geom_i)
                     shx = (ix + iy * m) * lx + iy * dr
                     shv = iy * ule
-                dx = pos[j, 0] + shx - pos[i, 0]
-                dy = pos[j, 1] + iy * ly - pos[i, 1]
-                dist = math.sqrt(dx * dx + dy * dy)
-                nxv = dx / dist
-                nyv = dy / dist
+                xi = row(pos, i, g)
+                rij = sub(add(row(pos, j, g), vec(shx, iy * ly, iz * lz, g)), xi)
+                nv = divide(rij, math.sqrt(dot(rij, rij)))
                 si = 0
                 sj = 0
                 if not one_species:  # else no need to read them (a cache line per disk)
@@ -960,16 +1035,13 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                     counters[C_TC_PAIR] += 1
                 ri, mi, ii = _disk(i, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
                 rj, mj, ij = _disk(j, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
-                vxi, vyi, vxj, vyj, wi, wj, px, py, gn, gt, de, floored = pair_collision(
-                    nxv,
-                    nyv,
-                    vel[i, 0],
-                    vel[i, 1],
-                    vel[j, 0],
-                    vel[j, 1],
+                vi, vj, wi, wj, p, gn, gt, de, floored = pair_collision(
+                    nv,
+                    row(vel, i, g),
+                    row(vel, j, g),
                     shv,
-                    spin[i],
-                    spin[j],
+                    spin_of(spin, i),
+                    spin_of(spin, j),
                     ri,
                     rj,
                     mi,
@@ -984,12 +1056,10 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                 )
                 if floored:  # the collapse guard: no collision separates slower than vmin
                     counters[C_FLOOR_PAIR] += 1
-                vel[i, 0] = vxi
-                vel[i, 1] = vyi
-                vel[j, 0] = vxj
-                vel[j, 1] = vyj
-                spin[i] = wi
-                spin[j] = wj
+                set_row(vel, i, vi)
+                set_row(vel, j, vj)
+                set_spin(spin, i, wi)
+                set_spin(spin, j, wj)
                 count[i] += 1
                 count[j] += 1
                 if tc_on:  # only the TC model reads it (one cache line less per disk if off)
@@ -1002,22 +1072,26 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                     log[k, L_T] = te
                     log[k, L_I] = i
                     log[k, L_J] = j
-                    log[k, L_PX] = px
-                    log[k, L_PY] = py
-                    log[k, L_RX] = dx
-                    log[k, L_RY] = dy
-                    log[k, L_YI] = pos[i, 1]
-                    log[k, L_YJ] = pos[i, 1] + dy
+                    log[k, L_PX] = p[0]
+                    log[k, L_PY] = p[1]
+                    log[k, L_RX] = rij[0]
+                    log[k, L_RY] = rij[1]
+                    log[k, L_YI] = xi[1]
+                    log[k, L_YJ] = xi[1] + rij[1]
                     log[k, L_DE] = de
                     log[k, L_GN] = gn
                     log[k, L_GT] = gt
                     log[k, L_TC] = tcflag
-                    log[k, L_XI] = pos[i, 0]
+                    log[k, L_XI] = xi[0]
+                    if len(g) == 3:
+                        log[k, L_PZ] = z_of(p)
+                        log[k, L_RZ] = z_of(rij)
+                        log[k, L_ZI] = z_of(xi)
                     counters[C_LOG] = k + 1
                 p1 = j
             elif kind == EV_WALL:
                 w = ev_partner[i]
-                _advance_particle(i, te, pos, vel, tref, gx, gy)
+                _advance_particle(i, te, pos, vel, tref, g)
                 nyv = normal_y(walls, w)  # unit normal from the particle towards the wall
                 uw = walls[w, W_U]
                 elastic = False
@@ -1027,11 +1101,10 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                     tcflag = 1.0
                     counters[C_TC_WALL] += 1
                 ri, mi, ii = _disk(i, uniform, r_uni, m_uni, i_uni, radius, mass, inertia)
-                vxi, vyi, wi, px, py, gn, gt, de, floored = wall_collision(
+                vi, wi, p, gn, gt, de, floored = wall_collision(
                     nyv,
-                    vel[i, 0],
-                    vel[i, 1],
-                    spin[i],
+                    row(vel, i, g),
+                    spin_of(spin, i),
                     uw,
                     ri,
                     mi,
@@ -1045,9 +1118,8 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                 )
                 if floored:  # the collapse guard: a resting disk micro-bounces, never stalls
                     counters[C_FLOOR_WALL] += 1
-                vel[i, 0] = vxi
-                vel[i, 1] = vyi
-                spin[i] = wi
+                set_row(vel, i, vi)
+                set_spin(spin, i, wi)
                 count[i] += 1
                 if tc_on:
                     last_coll[i] = te
@@ -1058,8 +1130,8 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                     log[k, L_T] = te
                     log[k, L_I] = i
                     log[k, L_J] = -1 - w
-                    log[k, L_PX] = -px  # impulse of the wall on the particle
-                    log[k, L_PY] = -py
+                    log[k, L_PX] = -p[0]  # impulse of the wall on the particle
+                    log[k, L_PY] = -p[1]
                     log[k, L_RX] = 0.0
                     log[k, L_RY] = -nyv * ri
                     log[k, L_YI] = pos[i, 1]
@@ -1069,12 +1141,14 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                     log[k, L_GT] = gt
                     log[k, L_TC] = tcflag
                     log[k, L_XI] = pos[i, 0]
+                    if len(g) == 3:
+                        log[k, L_PZ] = -z_of(p)
+                        log[k, L_RZ] = 0.0
+                        log[k, L_ZI] = pos[i, 2]
                     counters[C_LOG] = k + 1
             else:  # EV_CELL
                 d = ev_partner[i]
-                c = cell[i]
-                cx = c % nx
-                cy = c // nx
+                cx, cy, cz = cell_coords(cell[i], nx, ny, g)
                 if d == 1:
                     cx += 1
                     if cx == nx:
@@ -1094,8 +1168,20 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                         pos[i, 1] -= ly
                         wrap[i, 1] += 1
                         if ule != 0.0:  # re-enter below, shifted back by the image offset
-                            cx = _le_reenter(i, te, 1, pos, vel, tref, wrap, geom_f, geom_i)
+                            cx = _le_reenter(i, te, 1, pos, vel, tref, wrap, geom_f, geom_i, g)
                             d = -1
+                elif len(g) == 3 and d == 5:
+                    cz += 1
+                    if cz == nz:
+                        cz = 0
+                        pos[i, 2] -= lz
+                        wrap[i, 2] += 1
+                elif len(g) == 3 and d == 4:
+                    cz -= 1
+                    if cz < 0:
+                        cz = nz - 1
+                        pos[i, 2] += lz
+                        wrap[i, 2] -= 1
                 else:
                     cy -= 1
                     if cy < 0:
@@ -1103,10 +1189,10 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                         pos[i, 1] += ly
                         wrap[i, 1] -= 1
                         if ule != 0.0:  # re-enter above, shifted on by the image offset
-                            cx = _le_reenter(i, te, -1, pos, vel, tref, wrap, geom_f, geom_i)
+                            cx = _le_reenter(i, te, -1, pos, vel, tref, wrap, geom_f, geom_i, g)
                             d = -1
                 _cell_remove(i, cell, head, nxt, prv)
-                _cell_insert(i, cy * nx + cx, cell, head, nxt, prv)
+                _cell_insert(i, (cz * ny + cy) * nx + cx, cell, head, nxt, prv)
                 counters[C_CELL] += 1
                 crossed = d
         # re-predict the particles involved; one call site, so the compiler inlines it
@@ -1119,7 +1205,7 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                 k = q
                 cr = -1
                 if sweep == SWEEP_ROWS:
-                    cyk = cell[k] // nx
+                    _, cyk, _ = cell_coords(cell[k], nx, ny, g)
                     if cyk != 0 and cyk != ny - 1:
                         continue
                 else:
@@ -1148,6 +1234,7 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                 walls,
                 cr,
                 sigma_uni,
+                g,
             )
             if sweep != SWEEP_ALL:  # at start-up the caller builds the queue afterwards
                 queue_update(ev_time, queue_t, queue_i, k)
@@ -1180,9 +1267,10 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                 geom_f,
                 geom_i,
                 walls,
+                g,
             )
         if debug:
-            ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls)
+            ov = max_overlap(te, pos, vel, radius, tref, cell, head, nxt, geom_f, geom_i, walls, g)
             if ov > diag[D_MAX_OVERLAP]:
                 diag[D_MAX_OVERLAP] = ov
             if ov > tol:  # the caller adds the round-off allowance (overlap_allowed)
@@ -1190,15 +1278,14 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
 
 
 @njit(cache=True)
-def synchronized(t, pos, vel, tref, gx, gy):
-    """Positions and velocities of every particle at time ``t`` (copies; state untouched)."""
+def synchronized(t, pos, vel, tref, g):
+    """Positions and velocities of every particle at time ``t`` (copies; state
+    untouched); ``g`` is gravity, a d-tuple."""
     n = pos.shape[0]
     p = np.empty_like(pos)
     v = np.empty_like(vel)
     for i in range(n):
-        x, y, vx, vy = _state_at(i, t, pos, vel, tref, gx, gy)
-        p[i, 0] = x
-        p[i, 1] = y
-        v[i, 0] = vx
-        v[i, 1] = vy
+        x, u = _state_at(i, t, pos, vel, tref, g)
+        set_row(p, i, x)
+        set_row(v, i, u)
     return p, v

@@ -17,6 +17,10 @@ import math
 
 from numba import njit
 
+from .vec import dot
+
+_COMPILED_DEPS = "774b1d0ab959aced"  # numba cache key: tests/cache_keys.py
+
 INF = math.inf
 
 
@@ -49,20 +53,26 @@ def exit_lower(d, v, a):
 
 
 @njit(cache=True)
-def pair_time(dx, dy, dvx, dvy, sigma):
-    """Contact time of two disks with relative position ``(dx, dy) = r_j - r_i``, relative
-    velocity ``(dvx, dvy) = v_j - v_i`` and contact distance ``sigma = R_i + R_j``.
+def pair_time(dr, dv, sigma):
+    """Contact time of two particles with relative position ``dr = r_j - r_i``, relative
+    velocity ``dv = v_j - v_i`` (d-tuples: disks or spheres) and contact distance
+    ``sigma = R_i + R_j``.
 
     Returns ``inf`` if the pair is separating or misses; ``0`` if it touches (or overlaps by
     round-off) and approaches. A touching pair that separates is never scheduled.
+
+    >>> float(pair_time((3.0, 0.0), (-1.0, 0.0), 2.0))
+    1.0
+    >>> float(pair_time((0.0, 3.0, 0.0), (0.0, 1.0, 0.0), 2.0))  # spheres, separating
+    inf
     """
-    b = dx * dvx + dy * dvy
+    b = dot(dr, dv)
     if b >= 0.0:
         return INF
-    c = dx * dx + dy * dy - sigma * sigma
+    c = dot(dr, dr) - sigma * sigma
     if c <= 0.0:
         return 0.0
-    a = dvx * dvx + dvy * dvy
+    a = dot(dv, dv)
     disc = b * b - a * c
     if disc < 0.0:
         return INF

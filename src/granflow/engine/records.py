@@ -36,6 +36,19 @@ L_GT = 11  # tangential slip velocity before the collision
 L_TC = 12  # 1.0 if the TC model made the collision elastic
 L_XI = 13  # x of i's centre at contact
 N_LOG = 14
+# 3D (spheres) only: a 3D log has these columns after the 2D ones, and L_GT is the
+# magnitude of the tangential slip
+L_PZ = 14  # impulse, z
+L_RZ = 15  # branch vector, z
+L_ZI = 16  # z of i's centre at contact
+N_LOG_3D = 17
 
 #: Column names, in column order (for tables and files).
 COLUMNS = ("t", "i", "j", "px", "py", "rx", "ry", "yi", "yj", "de", "gn", "gt", "tc", "xi")
+#: The columns of a 3D log.
+COLUMNS_3D = (*COLUMNS, "pz", "rz", "zi")
+
+
+def log_width(dim: int) -> int:
+    """Columns of a collision log in ``dim`` dimensions."""
+    return N_LOG_3D if dim == 3 else N_LOG

@@ -65,6 +65,7 @@ from .health import (
     check_no_overlap,
     check_observer_invariance,
 )
+from .spheres import PHI_EOS, check_sphere_collision_rate, check_sphere_compressibility
 from .wall import CASES as DROP_CASES
 from .wall import check_drop_path, check_drop_time
 
@@ -96,6 +97,9 @@ def _checks() -> list[Check]:
         out.append(Check(f"maxwell-ks-{nu:g}", "elastic box", partial(check_maxwell_ks, nu)))
         out.append(Check(f"kurtosis-{nu:g}", "elastic box", partial(check_maxwell_kurtosis, nu)))
     out.append(Check("equipartition", "elastic box", check_equipartition))
+    for phi in PHI_EOS:
+        out.append(Check(f"Z3d-{phi:g}", "spheres", partial(check_sphere_compressibility, phi)))
+        out.append(Check(f"Z3d-rate-{phi:g}", "spheres", partial(check_sphere_collision_rate, phi)))
     out += [
         Check("haff-collisions", "cooling", check_haff_per_collision),
         Check("haff-time", "cooling", check_haff_time),

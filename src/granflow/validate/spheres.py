@@ -1,0 +1,168 @@
+"""Elastic hard spheres (``system.dimensions = 3``) against their equation of state.
+
+A periodic cube of ``n_side^3`` smooth elastic spheres (radius 1, mass 1) at volume fraction
+phi, started on a simple cubic lattice, equilibrated, then measured in time bins. Two routes
+to the compressibility factor ``Z = PV / (N kT)``, both compared with Carnahan & Starling
+(1969, J. Chem. Phys. 51:635, Eq. 10), ``Z = (1 + phi + phi^2 - phi^3) / (1 - phi)^3``:
+
+* the collision virial, ``Z = 1 + sum_coll r_ij . P_ij / (3 N kT dt)``;
+* the collision rate, ``Z = 1 + 4 phi chi`` with ``chi = omega / omega_B`` the ratio of the
+  collision frequency per sphere to Boltzmann's ``omega_B = 4 n sigma^2 sqrt(pi kT / m)``
+  (Enskog; exact for equilibrium hard spheres given the contact value chi).
+
+The allowance is Carnahan-Starling's own accuracy plus a 1/N finite-size term (a
+microcanonical box, as for the disks of :mod:`granflow.validate.elastic`): CS agrees with
+simulations to about 0.1 % up to phi = 0.3 and lies below them as freezing (phi = 0.494) is
+approached, so 0.2 % is allowed up to phi = 0.3 and 1 % at phi = 0.45. The more accurate
+Kolafa, Labik & Malijevsky (2004) equation, which the issue names, is not used: its
+coefficients were not in a source readable here, and granflow does not guess a formula.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ._core import CheckResult, blocking_stderr, compare, full_scale
+
+#: The volume fractions checked.
+PHI_EOS = (0.2, 0.3, 0.45)
+CS = "Carnahan & Starling 1969"
+
+
+def carnahan_starling_Z(phi):
+    """Compressibility factor of the hard-sphere fluid, Carnahan & Starling (1969), Eq. 10.
+
+    >>> round(carnahan_starling_Z(0.3), 4)
+    3.9738
+    """
+    return (1.0 + phi + phi**2 - phi**3) / (1.0 - phi) ** 3
+
+
+def _allowance(phi: float, n: int) -> float:
+    return (0.002 if phi <= 0.3 else 0.01) + 1.0 / n
+
+
+@dataclass(frozen=True)
+class SphereRun:
+    n: int
+    phi: float
+    z_bins: np.ndarray  # Z by the virial, per time bin
+    omega_bins: np.ndarray  # collisions per sphere per time, per bin
+    omega_b: np.ndarray  # Boltzmann's rate at each bin's kT
+    collisions: int
+    seconds: float
+
+
+@lru_cache(maxsize=16)
+def sphere_run(
+    phi: float,
+    n_side: int,
+    eq_per_particle: float,
+    meas_per_particle: float,
+    n_bins: int = 20,
+    seed: int = 1,
+) -> SphereRun:
+    """Equilibrate and measure an elastic sphere box (memoized)."""
+    from ..config import Config
+    from ..engine import core
+    from ..engine import records as R
+    from ..simulation import Simulation
+
+    cfg = Config(
+        seed=seed,
+        system={"kind": "box", "dimensions": 3, "solid_fraction": float(phi)},
+        initial={"rows": n_side, "columns": n_side, "velocity": 1.0, "spin": 0.0},
+        collisions={"restitution": 1.0, "tangential_restitution": -1.0},
+        engine={"v_min": 0.0},
+        run={"collisions": 1},
+    )
+    t0 = _time.perf_counter()
+    sim = Simulation(cfg)
+    n = sim.state.n
+    sim.run(collisions=int(eq_per_particle * n / 2))
+    per_bin = max(1, int(meas_per_particle * n / 2 / n_bins))
+    log = np.zeros((per_bin, R.N_LOG_3D))
+    vol = float(np.prod(sim.state.box))
+    sigma = 2.0
+    z, om, omb = [], [], []
+    for _ in range(n_bins):
+        t = sim.state.time
+        core.advance(sim.state, sim.engine, log, math.inf, per_bin, 2**62)
+        dt = sim.state.time - t
+        kt = sim.state.kinetic_energy()[0] / (1.5 * n)  # m = 1; the momentum is 0
+        k = int(sim.engine.counters[core.L.C_LOG])
+        rec = log[:k]
+        sim.engine.counters[core.L.C_LOG] = 0
+        vir = float(
+            np.sum(
+                rec[:, R.L_RX] * rec[:, R.L_PX]
+                + rec[:, R.L_RY] * rec[:, R.L_PY]
+                + rec[:, R.L_RZ] * rec[:, R.L_PZ]
+            )
+        )
+        z.append(1.0 + vir / (3.0 * n * kt * dt))
+        om.append(2.0 * k / (n * dt))
+        omb.append(4.0 * (n / vol) * sigma**2 * math.sqrt(math.pi * kt))
+    return SphereRun(
+        n,
+        phi,
+        np.array(z),
+        np.array(om),
+        np.array(omb),
+        int(sim.collisions),
+        _time.perf_counter() - t0,
+    )
+
+
+def _sizes(quick: bool) -> tuple[int, float, float]:
+    """(n_side, equilibration and measurement collisions per sphere)."""
+    return (10, 100.0, 600.0) if quick else (16, 200.0, 1500.0 * full_scale())
+
+
+def check_sphere_compressibility(phi: float, quick: bool = True) -> CheckResult:
+    """Z(phi) of elastic smooth hard spheres from the collision virial vs Carnahan-Starling."""
+    r = sphere_run(float(phi), *_sizes(quick))
+    ref = float(carnahan_starling_Z(phi))
+    z = float(r.z_bins.mean())
+    return compare(
+        f"Z3d(phi={phi:g})",
+        "compressibility factor PV/NkT (spheres)",
+        z,
+        blocking_stderr(r.z_bins),
+        ref,
+        CS,
+        allowance=_allowance(phi, r.n) * ref,
+        n_particles=r.n,
+        why=f"{_allowance(phi, r.n) - 1 / r.n:.1%} CS accuracy + 1/N finite size",
+        note=f"e=1 b=-1, {2 * r.collisions / r.n:.0f} collisions per sphere in all",
+        size_sensitive=True,
+        group="spheres",
+        seconds=r.seconds,
+    )
+
+
+def check_sphere_collision_rate(phi: float, quick: bool = True) -> CheckResult:
+    """Z(phi) of elastic spheres from the collision rate, ``1 + 4 phi omega / omega_B``,
+    vs Carnahan-Starling."""
+    r = sphere_run(float(phi), *_sizes(quick))
+    ref = float(carnahan_starling_Z(phi))
+    zc = 1.0 + 4.0 * phi * r.omega_bins / r.omega_b
+    return compare(
+        f"Z3d-rate(phi={phi:g})",
+        "1 + 4 phi chi, chi = omega / omega_Boltzmann (spheres)",
+        float(zc.mean()),
+        blocking_stderr(zc),
+        ref,
+        CS,
+        allowance=_allowance(phi, r.n) * ref,
+        n_particles=r.n,
+        why=f"{_allowance(phi, r.n) - 1 / r.n:.1%} CS accuracy + 1/N finite size",
+        size_sensitive=True,
+        group="spheres",
+        seconds=0.0,
+    )

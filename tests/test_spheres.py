@@ -1,0 +1,344 @@
+"""Spheres (``system.dimensions = 3``): the 3D collision rules against the conservation
+laws and closures they must satisfy, their reduction to the disk rule, and the engine in a
+periodic box and on a wall (conservation, equipartition, a dropped sphere, the pressure of
+elastic spheres against Carnahan-Starling)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from granflow import Config, Simulation
+from granflow.collisions import (
+    CLOSURE_GENERAL,
+    CLOSURE_TYPE_B,
+    apply_pair_collision,
+    pair_collision,
+    wall_collision,
+)
+from granflow.engine import records as R
+from granflow.errors import ConfigError
+from granflow.state import State
+
+
+@njit(cache=True)
+def _pair(n, vi, vj, wi, wj, ri, rj, mi, mj, ii, ij, table):
+    return pair_collision(n, vi, vj, 0.0, wi, wj, ri, rj, mi, mj, ii, ij, table, 0, 0, False, 0.0)
+
+
+@njit(cache=True)
+def _wall(ny, v, w, uw, r, m, inertia, e, b, mu, closure):
+    return wall_collision(ny, v, w, uw, r, m, inertia, e, b, mu, closure, False, 0.0)
+
+
+def _table(e, b, mu=math.inf):
+    return np.array([[[e, b, mu]]])
+
+
+def _random_pair(rng):
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    vi, vj, wi, wj = (rng.normal(size=3) for _ in range(4))
+    vi += (2.0 + abs((vi - vj) @ n)) * n  # approaching: (v_i - v_j) . n >= 2
+    ri, rj = rng.uniform(0.5, 1.5, 2)
+    mi, mj = rng.uniform(0.5, 2.0, 2)
+    ki, kj = rng.uniform(0.2, 0.7, 2)
+    return n, vi, vj, wi, wj, ri, rj, mi, mj, ki * mi * ri**2, kj * mj * rj**2
+
+
+def _slip(n, vi, vj, wi, wj, ri, rj):
+    """Relative velocity of the contact points, i's minus j's."""
+    g = vi - vj + np.cross(ri * wi + rj * wj, n)
+    return g - np.dot(g, n) * n, np.dot(g, n)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("e, b", [(1.0, -1.0), (0.8, 0.0), (0.6, 0.5), (1.0, 1.0)])
+def test_a_sphere_collision_conserves_momentum_and_angular_momentum_and_obeys_its_closure(
+    seed, e, b
+):
+    rng = np.random.default_rng(seed)
+    n, vi, vj, wi, wj, ri, rj, mi, mj, ii, ij = _random_pair(rng)
+    vi1, vj1, wi1, wj1, p, gn, gt, de, floored = _pair(
+        tuple(n), tuple(vi), tuple(vj), tuple(wi), tuple(wj), ri, rj, mi, mj, ii, ij, _table(e, b)
+    )
+    vi1, vj1, wi1, wj1 = map(np.array, (vi1, vj1, wi1, wj1))
+    assert not floored
+    np.testing.assert_allclose(mi * vi1 + mj * vj1, mi * vi + mj * vj, atol=1e-13)
+    # angular momentum about the origin, i at 0 and j at (R_i + R_j) n
+    xj = (ri + rj) * n
+
+    def ang(v_i, v_j, w_i, w_j):
+        return mj * np.cross(xj, v_j) + ii * w_i + ij * w_j + 0 * v_i
+
+    np.testing.assert_allclose(ang(vi1, vj1, wi1, wj1), ang(vi, vj, wi, wj), atol=1e-12)
+    gt0, gn0 = _slip(n, vi, vj, wi, wj, ri, rj)
+    gt1, gn1 = _slip(n, vi1, vj1, wi1, wj1, ri, rj)
+    assert gn == pytest.approx(gn0, rel=1e-13)
+    assert gt == pytest.approx(np.linalg.norm(gt0), rel=1e-13)
+    assert gn1 == pytest.approx(-e * gn0, rel=1e-12, abs=1e-13)
+    np.testing.assert_allclose(gt1, -b * gt0, atol=1e-12)
+
+    # energy: the log's dE is the kinetic energy lost, and its closed form
+    def ke(v_i, v_j, w_i, w_j):
+        return 0.5 * (mi * v_i @ v_i + mj * v_j @ v_j + ii * w_i @ w_i + ij * w_j @ w_j)
+
+    lost = ke(vi, vj, wi, wj) - ke(vi1, vj1, wi1, wj1)
+    m_star = 1.0 / (1.0 / mi + 1.0 / mj)
+    m_t = 1.0 / (1.0 / mi + 1.0 / mj + ri**2 / ii + rj**2 / ij)
+    closed = 0.5 * (1 - e * e) * m_star * gn0**2 + 0.5 * (1 - b * b) * m_t * (gt0 @ gt0)
+    assert de == pytest.approx(lost, rel=1e-10, abs=1e-12)
+    assert lost == pytest.approx(closed, rel=1e-10, abs=1e-12)
+
+
+def test_the_coulomb_cap_limits_the_tangential_impulse_against_the_slip():
+    rng = np.random.default_rng(7)
+    n, vi, vj, wi, wj, ri, rj, mi, mj, ii, ij = _random_pair(rng)
+    wi = wi + 5.0 * np.cross(n, [1.0, 0.0, 0.0])  # plenty of slip
+    mu = 0.1
+    _, _, _, _, p, gn, gt, de, _ = _pair(
+        tuple(n),
+        tuple(vi),
+        tuple(vj),
+        tuple(wi),
+        tuple(wj),
+        ri,
+        rj,
+        mi,
+        mj,
+        ii,
+        ij,
+        _table(0.7, 0.4, mu),
+    )
+    p = np.array(p)
+    pn = p @ n
+    pt = p - pn * n
+    gt0, _ = _slip(n, vi, vj, wi, wj, ri, rj)
+    assert np.linalg.norm(pt) == pytest.approx(mu * pn, rel=1e-12)
+    assert np.dot(pt, gt0) > 0  # the impulse on j pulls along i's slip (opposes j's)
+    assert np.linalg.norm(np.cross(pt, gt0)) < 1e-12 * np.linalg.norm(pt) * np.linalg.norm(gt0)
+    assert de > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_sphere_collision_in_the_plane_is_the_disk_collision(seed):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0, 2 * math.pi)
+    n = np.array([math.cos(a), math.sin(a), 0.0])
+    vi = np.array([*rng.normal(size=2), 0.0])
+    vj = np.array([*rng.normal(size=2), 0.0])
+    vi += (2.0 + abs((vi - vj) @ n)) * n  # approaching
+    wi, wj = rng.normal(size=2)
+    e, b = 0.7, 0.3
+    # disks with the spheres' inertia: the 2D rule with k = I / (m R^2)
+    vi2, vj2, wi2, wj2 = apply_pair_collision(
+        [0, 0], 2 * n[:2], vi[:2], vj[:2], wi, wj, 1.0, 1.0, 1.0, 1.0, 0.4, 0.4, e, b
+    )
+    vi3, vj3, wi3, wj3, *_ = _pair(
+        tuple(n),
+        tuple(vi),
+        tuple(vj),
+        (0.0, 0.0, wi),
+        (0.0, 0.0, wj),
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+        0.4,
+        0.4,
+        _table(e, b),
+    )
+    np.testing.assert_allclose(vi3, [*vi2, 0.0], atol=1e-13)
+    np.testing.assert_allclose(vj3, [*vj2, 0.0], atol=1e-13)
+    np.testing.assert_allclose(wi3, [0.0, 0.0, wi2], atol=1e-13)
+    np.testing.assert_allclose(wj3, [0.0, 0.0, wj2], atol=1e-13)
+
+
+def test_a_sphere_leaves_a_type_a_wall_rolling_and_a_type_b_wall_at_the_walls_speed():
+    v = (1.5, -2.0, -0.7)
+    w = (0.3, -0.4, 2.0)
+    uw = 0.5
+    r, m = 1.0, 1.0
+    inertia = 0.4
+    # Type A (general, b = 0): the contact point stops slipping against the wall
+    v1, w1, p, gn, gt, de, _ = _wall(
+        -1.0, v, w, uw, r, m, inertia, 0.8, 0.0, math.inf, CLOSURE_GENERAL
+    )
+    contact = np.array(v1) + np.cross(w1, [0.0, -r, 0.0]) - [uw, 0.0, 0.0]
+    np.testing.assert_allclose(contact[[0, 2]], 0.0, atol=1e-14)
+    assert v1[1] == pytest.approx(0.8 * 2.0)
+    assert de > 0
+    # Type B: the centre takes the wall's tangential velocity, the spin is unchanged
+    v1, w1, *_ = _wall(-1.0, v, w, uw, r, m, inertia, 0.8, 0.0, math.inf, CLOSURE_TYPE_B)
+    np.testing.assert_allclose([v1[0], v1[2]], [uw, 0.0], atol=1e-15)
+    assert w1 == w
+
+
+# ------------------------------------------------------------------- the engine in 3D
+def _box(phi=0.3, n_side=8, e=1.0, b=-1.0, **kw):
+    return Config(
+        system={"kind": "box", "dimensions": 3, "solid_fraction": phi},
+        initial={"rows": n_side, "columns": n_side, "velocity": 1.0, **kw},
+        collisions={"restitution": e, "tangential_restitution": b},
+        engine={"v_min": 0.0},
+        run={"collisions": 1000},
+    )
+
+
+def test_elastic_spheres_conserve_energy_and_momentum_and_never_overlap():
+    sim = Simulation(_box())
+    st = sim.state
+    assert st.pos.shape == (512, 3) and st.spin.shape == (512, 3)
+    e0, p0, w0 = sum(st.kinetic_energy()), st.momentum(), st.spin.copy()
+    sim.run(collisions=100_000)
+    assert sum(sim.state.kinetic_energy()) == pytest.approx(e0, rel=1e-12)
+    np.testing.assert_allclose(sim.state.momentum(), p0, atol=1e-10)
+    np.testing.assert_array_equal(sim.state.spin, w0)  # smooth: no torque
+    assert sim.max_overlap() < 1e-12
+    assert sim.counters["cell_crossings"] > 0
+
+
+def test_perfectly_rough_elastic_spheres_share_their_energy_equally_with_rotation():
+    """b = +1, e = 1 conserves energy and drives equipartition: three translational and
+    three rotational degrees of freedom, so K_rot / K_tr -> 1."""
+    sim = Simulation(_box(phi=0.2, b=1.0, spin=0.0))
+    e0 = sum(sim.state.kinetic_energy())
+    sim.run(collisions=50_000)  # 100 collisions per sphere: relaxed
+    ratios = []
+    for _ in range(20):
+        sim.run(collisions=10_000)
+        kt, kr = sim.state.kinetic_energy()
+        ratios.append(kr / kt)
+    assert sum(sim.state.kinetic_energy()) == pytest.approx(e0, rel=1e-11)
+    assert np.mean(ratios) == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_sphere_dropped_on_a_wall_bounces_back_at_e_times_its_speed():
+    cfg = Config(
+        system={"dimensions": 3, "angle": 0.0, "length": 10.0},
+        initial={"rows": 1, "columns": 1},
+        walls={"bottom": {"restitution": 0.7}},
+        run={"collisions": 10},
+    )
+    st = State(
+        [[5.0, 5.0, 5.0]],
+        [[0.0, 0.0, 0.0]],
+        [[0.0, 0.0, 0.0]],
+        [1.0],
+        [1.0],
+        [0.4],
+        (10.0, math.inf, 10.0),
+        (0.0, -1.0, 0.0),
+    )
+    sim = Simulation(cfg, state=st)
+    sim.run(collisions=1)
+    assert sim.counters["wall_collisions"] == 1
+    t_fall = math.sqrt(2 * 4.0)  # from y = 5 to contact at y = R = 1 under g = 1
+    assert sim.state.time == pytest.approx(t_fall, rel=1e-12)
+    v = sim.state.velocities[0]
+    np.testing.assert_allclose(v, [0.0, 0.7 * t_fall, 0.0], atol=1e-12)
+
+
+def _virial_z(sim, collisions):
+    """Z = PV / (N T) from the collision virial (and from the collision rate), elastic
+    spheres of mass 1 and radius 1 in a cubic box."""
+    log = np.zeros((collisions, R.N_LOG_3D))
+    from granflow.engine import core
+
+    t0 = sim.state.time
+    code = core.advance(sim.state, sim.engine, log, math.inf, collisions, 2**62)
+    assert code in (2, 1, 3)
+    n = sim.state.n
+    dt = sim.state.time - t0
+    kt = sim.state.kinetic_energy()[0] / (1.5 * n)
+    vir = np.sum(
+        log[:, R.L_RX] * log[:, R.L_PX]
+        + log[:, R.L_RY] * log[:, R.L_PY]
+        + log[:, R.L_RZ] * log[:, R.L_PZ]
+    )
+    return 1.0 + vir / (3.0 * n * kt * dt), dt, kt
+
+
+def carnahan_starling(phi):
+    """Carnahan & Starling (1969), J. Chem. Phys. 51:635, Eq. (10)."""
+    return (1 + phi + phi**2 - phi**3) / (1 - phi) ** 3
+
+
+def test_the_pressure_of_elastic_spheres_at_low_density_is_carnahan_starling():
+    sim = Simulation(_box(phi=0.1))
+    sim.run(collisions=50_000)
+    z, _, _ = _virial_z(sim, 300_000)
+    assert z == pytest.approx(carnahan_starling(0.1), rel=0.01)
+
+
+def test_a_3d_config_refuses_what_it_cannot_do_yet_and_names_the_field():
+    with pytest.raises(ConfigError, match="species"):
+        Config(
+            system={"dimensions": 3},
+            species=[
+                {"name": "a", "radius": 1.0, "fraction": 0.5},
+                {"name": "b", "radius": 1.5, "fraction": 0.5},
+            ],
+            initial={"columns": 2},
+        )
+    with pytest.raises(ConfigError, match="0.7405"):
+        Config(system={"kind": "box", "dimensions": 3, "solid_fraction": 0.75})
+    with pytest.raises(ConfigError, match="system.width"):
+        Config(system={"width": 10.0})
+    with pytest.raises(ConfigError, match="initial.layers"):
+        Config(initial={"layers": 3})
+    with pytest.raises(ConfigError, match="layers"):
+        Config(system={"dimensions": 3, "width": 10.0}, initial={"layers": 6})
+
+
+def test_spheres_default_to_a_solid_spheres_inertia_and_disks_keep_theirs():
+    assert Config(system={"dimensions": 3}).particles.inertia_factor == 0.4
+    shell = Config(system={"dimensions": 3}, particles={"inertia_factor": 2 / 3})
+    assert shell.particles.inertia_factor == 2 / 3
+    assert Config().particles.inertia_factor == 0.5
+    # a 2D config is what it was: dimensions = 2 is not written, nor hashed
+    assert Config(system={"dimensions": 2}).run_key() == Config().run_key()
+    assert "dimensions" not in Config().to_dict()["system"]
+    c3 = Config(system={"dimensions": 3})
+    assert Config.model_validate(c3.to_dict()) == c3
+    assert c3.n_particles == 10 * 4 * 4
+
+
+def _chute3d(**output):
+    return Config(
+        system={"dimensions": 3, "angle": 25.0, "length": 10.0, "width": 6.0},
+        initial={"rows": 4, "columns": 4, "layers": 2},
+        collisions={"restitution": 0.8, "tangential_restitution": 0.3, "friction": 0.5},
+        run={"collisions": 20_000},
+        output={"checkpoint_time": 0.5, "trajectory_interval": None, **output},
+    )
+
+
+def test_a_3d_chute_crashed_and_resumed_ends_as_the_uninterrupted_run(tmp_path):
+    from granflow import runner
+    from granflow.io.checkpoint import read_checkpoint
+    from tests.conftest import Bomb, assert_same_checkpoint
+
+    cfg = _chute3d()
+    ref = runner.execute(cfg, tmp_path / "ref", observers=[Bomb()], measure=False)
+    with pytest.raises(RuntimeError, match="boom"):
+        runner.execute(cfg, tmp_path / "a", observers=[Bomb(at=1.7)], measure=False)
+    assert read_checkpoint(tmp_path / "a").time == 1.5
+    got = runner.resume(tmp_path / "a", observers=[Bomb()], measure=False)
+    assert got["collisions"] == ref["collisions"] == 20_000
+    assert got["wall_collisions"] == ref["wall_collisions"] > 0
+    assert_same_checkpoint(read_checkpoint(tmp_path / "a"), read_checkpoint(tmp_path / "ref"))
+
+
+def test_a_run_of_spheres_refuses_the_2d_measurement_before_any_work(tmp_path):
+    from granflow import runner
+
+    with pytest.raises(ConfigError, match="standard measurement") as info:
+        runner.execute(_chute3d(), tmp_path / "m")
+    assert "measure=False" in str(info.value)
+    with pytest.raises(ConfigError, match="GSD trajectory"):
+        runner.execute(_chute3d(), tmp_path / "t", measure=False, trajectory=0.5)
+    assert not (tmp_path / "m").exists() or not any((tmp_path / "m").iterdir())
