@@ -206,3 +206,59 @@ def test_input_validation():
         co.rough_disk_coefficients(0.5, 0.0, q=0.0)
     with pytest.raises(ValueError):
         co.rough_disk_cooling([1.0], 0.0, 1.0, 0.5, 0.0)
+
+
+def _sphere_rule_rates(e, beta, q, T_tr, T_rot, n_samples=400_000, seed=3):
+    """As :func:`_collision_rule_rates`, for rough spheres (docs/model.md, "Spheres (3D)"):
+    Maxwellian velocities and spin vectors, normals uniform on the sphere, weight g_n."""
+    rng = np.random.default_rng(seed)
+    inertia = q
+    v1, v2 = (rng.normal(0.0, math.sqrt(T_tr), size=(n_samples, 3)) for _ in range(2))
+    w1, w2 = (rng.normal(0.0, math.sqrt(T_rot / inertia), size=(n_samples, 3)) for _ in range(2))
+    n = rng.normal(size=(n_samples, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    g = v1 - v2 + np.cross(w1 + w2, n)
+    gn = np.sum(g * n, axis=1)
+    gt = g - gn[:, None] * n
+    mt = 1.0 / (2.0 + 2.0 / inertia)
+    P = ((1.0 + e) * 0.5 * gn)[:, None] * n + (1.0 + beta) * mt * gt
+    torque = np.cross(n, P)
+    v1n, v2n, w1n, w2n = v1 - P, v2 + P, w1 - torque / inertia, w2 - torque / inertia
+    dE_tr = 0.5 * np.sum(v1n**2 + v2n**2 - v1**2 - v2**2, axis=1)
+    dE_rot = 0.5 * inertia * np.sum(w1n**2 + w2n**2 - w1**2 - w2**2, axis=1)
+    # per particle: 2 pi n chi sigma^2 E[g_n dE]; omega_E = 4 n chi sigma^2 sqrt(pi T_tr)
+    fac = math.sqrt(math.pi) / (2.0 * math.sqrt(T_tr))
+    wgt = np.maximum(gn, 0.0)
+    out = []
+    for dE in (dE_tr, dE_rot):
+        x = fac * wgt * dE
+        out.append((x.mean(), x.std() / math.sqrt(n_samples)))
+    g2 = v1n - v2n + np.cross(w1n + w2n, n)
+    gn2 = np.sum(g2 * n, axis=1)
+    np.testing.assert_allclose(gn2, -e * gn, atol=1e-9)
+    np.testing.assert_allclose(g2 - gn2[:, None] * n, -beta * gt, atol=1e-9)
+    return out
+
+
+@pytest.mark.parametrize(
+    "e, beta, q, T_tr, T_rot",
+    [
+        (0.6, 0.0, 0.4, 1.0, 0.3),
+        (0.9, 0.5, 0.4, 0.7, 2.0),
+        (0.8, -1.0, 0.4, 1.0, 1.0),
+        (0.5, -0.4, 2 / 3, 1.5, 0.5),
+    ],
+)
+def test_rough_sphere_coefficients_against_collision_rule(e, beta, q, T_tr, T_rot):
+    (etr, s_tr), (erot, s_rot) = _sphere_rule_rates(e, beta, q, T_tr, T_rot)
+    _, A, B, C = co.rough_sphere_coefficients(e, beta, q)
+    assert etr == pytest.approx(2 * (-A * T_tr + B * T_rot), abs=5 * s_tr + 1e-12)
+    assert erot == pytest.approx(2 * (B * T_tr - C * T_rot), abs=5 * s_rot + 1e-12)
+
+
+@pytest.mark.parametrize("e, beta, q", [(0.8, 0.0, 0.4), (0.6, 0.5, 2 / 3), (0.95, -0.5, 0.4)])
+def test_rough_sphere_hcs_ratio_is_where_the_collision_evolution_ends(e, beta, q):
+    ttr, trot = co.rough_sphere_temperatures_vs_collisions(400.0, 1.0, 1.0, e, beta, q)
+    assert float(trot / ttr) == pytest.approx(
+        float(co.rough_sphere_hcs_ratio(e, beta, q)), rel=1e-9
+    )

@@ -25,3 +25,22 @@ def test_the_check_fails_against_the_wrong_density():
     r = S.check_sphere_compressibility(0.3)
     wrong = S.carnahan_starling_Z(0.2)
     assert abs(r.value - wrong) > 10 * max(r.allowance, 3 * r.stderr)
+
+
+@pytest.mark.parametrize("e, b, k", S.HCS_CASES)
+def test_rough_spheres_cool_with_the_two_temperature_ratio(e, b, k):
+    r = S.check_sphere_hcs_ratio(e, b, k)
+    assert r.passed, r
+
+
+def test_the_local_temperature_leaves_out_a_uniform_flow():
+    """A solid-body drift of each cell is not temperature; a cell's thermal spread is."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 10, size=(4000, 3))
+    vel = rng.normal(0, 1, size=(4000, 3))
+    t0 = S._local_t_tr(pos, vel, (10.0, 10.0, 10.0), 2)
+    shear = vel + np.where(pos[:, 1:2] < 5, -3.0, 3.0) * np.array([1.0, 0, 0])
+    assert S._local_t_tr(pos, shear, (10.0, 10.0, 10.0), 2) == pytest.approx(t0, rel=1e-12)
+    assert t0 == pytest.approx(1.0, rel=0.03)

@@ -1,4 +1,5 @@
-"""Free (homogeneous) cooling of inelastic disks in two dimensions.
+"""Free (homogeneous) cooling of inelastic disks in two dimensions (and, at the end, of
+rough spheres in three: :func:`rough_sphere_coefficients`).
 
 Smooth disks: Haff's law.  Rough disks with constant normal restitution ``e`` and constant
 tangential restitution ``beta`` (our ``b`` in ``docs/model.md``: ``g_t' = -beta g_t``, -1 smooth,
@@ -41,6 +42,9 @@ __all__ = [
     "rough_disk_temperatures_vs_collisions",
     "rough_disk_hcs_ratio",
     "rough_disk_hcs_time_constant",
+    "rough_sphere_coefficients",
+    "rough_sphere_hcs_ratio",
+    "rough_sphere_temperatures_vs_collisions",
 ]
 
 
@@ -318,3 +322,87 @@ def rough_disk_hcs_time_constant(e, beta, q=0.5, omega0=1.0):
     rate = A - np.where(B > 0.0, B * np.where(np.isfinite(R), R, 0.0), 0.0)
     with np.errstate(divide="ignore"):
         return _out(1.0 / (np.asarray(omega0, dtype=float) * rate))
+
+
+# ------------------------------------------------------------------ rough spheres (3D)
+def rough_sphere_coefficients(e, beta, q=0.4):
+    """Coefficients of the two-temperature cooling equations of rough spheres in 3D.
+
+    ``eta = q (1 + beta) / (2 (1 + q))``
+    ``A = (1 - e^2)/4 + eta (1 - eta)``
+    ``B = eta^2 / q``
+    ``C = (eta / q) (1 - eta / q)``
+
+    entering, with three translational and three rotational degrees of freedom
+    (``E_tr = 3 T_tr / 2``, ``E_rot = 3 T_rot / 2`` per particle, ``T_rot = I <w^2> / 3``),
+
+        ``dE_tr/dt  = 2 omega_E(T_tr) (-A T_tr + B T_rot)``
+        ``dE_rot/dt = 2 omega_E(T_tr) ( B T_tr - C T_rot)``
+
+    the D = 3 form of Huthmann & Zippelius, Phys. Rev. E 56, R6275 (1997) and Luding et al.,
+    Phys. Rev. E 58, 3416 (1998). As for disks (:func:`rough_disk_coefficients`), the
+    papers were not at hand: the coefficients follow from averaging the collision rule of
+    ``docs/model.md`` ("Spheres (3D)") over Maxwellians at T_tr and T_rot with the collision
+    weight ``g_n`` (the slip now has two tangential components, which removes the 2D
+    factors 1/2), and ``tests/theory/test_cooling.py`` checks them against a Monte Carlo
+    average of that rule. Checks: beta = -1 decouples rotation and gives 3D Haff cooling
+    (``dT/dt = -(1 - e^2)/3 omega_E T``); e = 1, beta = 1 gives A = B = C (energy conserved,
+    equipartition a fixed point).
+
+    >>> [round(float(v), 6) for v in rough_sphere_coefficients(0.8, 0.0, 0.4)]
+    [0.142857, 0.212449, 0.05102, 0.229592]
+    """
+    e = _check_e(e)
+    beta = np.asarray(beta, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if np.any(beta < -1.0) or np.any(beta > 1.0):
+        raise ValueError("tangential restitution beta must be in [-1, 1]")
+    if np.any(q <= 0.0):
+        raise ValueError("reduced moment of inertia q must be positive")
+    eta = q * (1.0 + beta) / (2.0 * (1.0 + q))
+    A = (1.0 - e**2) / 4.0 + eta * (1.0 - eta)
+    B = eta**2 / q
+    C = eta / q * (1.0 - eta / q)
+    return RoughDiskCoefficients(_out(eta), _out(A), _out(B), _out(C))
+
+
+def rough_sphere_hcs_ratio(e, beta, q=0.4):
+    """Asymptotic ratio ``R = T_rot / T_tr`` (per degree of freedom) in the homogeneous
+    cooling state of rough spheres (3D): the positive root of ``B R^2 + (C - A) R - B = 0``
+    (:func:`rough_sphere_coefficients`),
+
+        ``R = [(A - C) + sqrt((A - C)^2 + 4 B^2)] / (2 B)``.
+
+    ``inf`` for smooth inelastic spheres (beta = -1, e < 1), ``nan`` for smooth elastic ones.
+
+    >>> round(float(rough_sphere_hcs_ratio(1.0, 1.0)), 12)
+    1.0
+    >>> round(float(rough_sphere_hcs_ratio(0.8, 0.0, 0.4)), 4)
+    0.846
+    """
+    _, A, B, C = rough_sphere_coefficients(e, beta, q)
+    A, B, C = (np.asarray(v, dtype=float) for v in (A, B, C))
+    D = A - C
+    safe_B = np.where(B > 0.0, B, 1.0)
+    root = (D + np.sqrt(D**2 + 4.0 * B**2)) / (2.0 * safe_B)
+    return _out(np.where(B > 0.0, root, np.where(A > 0.0, np.inf, np.nan)))
+
+
+def rough_sphere_temperatures_vs_collisions(s, T_tr0, T_rot0, e, beta, q=0.4):
+    """``(T_tr, T_rot)`` of rough spheres as functions of the collisions per particle s:
+    with ``ds = omega_E dt`` the 3D equations are linear,
+    ``d/ds (T_tr, T_rot) = (4/3) [[-A, B], [B, -C]] (T_tr, T_rot)``.
+
+    >>> Ttr, Trot = rough_sphere_temperatures_vs_collisions(3.0, 1.0, 0.0, 0.6, -1.0)
+    >>> round(float(Ttr), 6), float(Trot)   # smooth: exp(-(4/3) (1 - e^2)/4 * 3)
+    (0.527292, 0.0)
+    """
+    s_arr = np.asarray(s, dtype=float)
+    if np.any(s_arr < 0.0):
+        raise ValueError("s must be >= 0")
+    _, A, B, C = (float(v) for v in rough_sphere_coefficients(e, beta, q))
+    M = (4.0 / 3.0) * np.array([[-A, B], [B, -C]])
+    y0 = np.array([T_tr0, T_rot0], dtype=float)
+    flat = s_arr.ravel()
+    out = np.array([expm(M * si) @ y0 for si in flat]).reshape(flat.shape + (2,))
+    return _out(out[..., 0].reshape(s_arr.shape)), _out(out[..., 1].reshape(s_arr.shape))

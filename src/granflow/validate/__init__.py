@@ -65,7 +65,13 @@ from .health import (
     check_no_overlap,
     check_observer_invariance,
 )
-from .spheres import PHI_EOS, check_sphere_collision_rate, check_sphere_compressibility
+from .spheres import (
+    HCS_CASES,
+    PHI_EOS,
+    check_sphere_collision_rate,
+    check_sphere_compressibility,
+    check_sphere_hcs_ratio,
+)
 from .wall import CASES as DROP_CASES
 from .wall import check_drop_path, check_drop_time
 
@@ -100,6 +106,9 @@ def _checks() -> list[Check]:
     for phi in PHI_EOS:
         out.append(Check(f"Z3d-{phi:g}", "spheres", partial(check_sphere_compressibility, phi)))
         out.append(Check(f"Z3d-rate-{phi:g}", "spheres", partial(check_sphere_collision_rate, phi)))
+    for e, b, k in HCS_CASES:
+        key = f"hcs3d-k{k:.2g}"
+        out.append(Check(key, "spheres", partial(check_sphere_hcs_ratio, e, b, k)))
     out += [
         Check("haff-collisions", "cooling", check_haff_per_collision),
         Check("haff-time", "cooling", check_haff_time),

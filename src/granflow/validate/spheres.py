@@ -166,3 +166,110 @@ def check_sphere_collision_rate(phi: float, quick: bool = True) -> CheckResult:
         group="spheres",
         seconds=0.0,
     )
+
+
+# --------------------------------------------------------- rough spheres: cooling
+#: (e, b, k) of the homogeneous-cooling checks: Type A-like spheres, solid and shell.
+HCS_CASES = ((0.9, 0.0, 0.4), (0.9, 0.0, 2.0 / 3.0))
+PHI_HCS = 0.1
+HZ3 = "Huthmann & Zippelius 1997, 3D (granflow.theory.rough_sphere_temperatures_vs_collisions)"
+
+
+def _local_t_tr(pos, vel, box, m: int) -> float:
+    """Translational temperature per degree of freedom about the local mean velocity in
+    ``m^3`` cells: a cooling gas grows shear modes (vortices), whose kinetic energy is
+    not temperature (the disks' check does the same). One degree of freedom per axis and
+    cell is taken by the cell's mean."""
+    idx = np.zeros(len(pos), dtype=np.int64)
+    for a in range(3):
+        c = np.minimum((pos[:, a] / box[a] * m).astype(np.int64), m - 1)
+        idx = idx * m + c
+    ncell = m**3
+    cnt = np.bincount(idx, minlength=ncell)
+    dev = 0.0
+    for a in range(3):
+        mean = np.bincount(idx, weights=vel[:, a], minlength=ncell) / np.maximum(cnt, 1)
+        dev += float(np.sum((vel[:, a] - mean[idx]) ** 2))
+    return dev / (3.0 * (len(pos) - np.count_nonzero(cnt)))
+
+
+@lru_cache(maxsize=32)
+def _cooling_run(e: float, b: float, k: float, n_side: int, s_end: float, seed: int):
+    """``(s, T_rot / T_tr)`` of freely cooling rough spheres from equipartition, sampled
+    every half collision per sphere."""
+    from ..config import Config
+    from ..simulation import Simulation
+
+    cfg = Config(
+        seed=seed,
+        system={"kind": "box", "dimensions": 3, "solid_fraction": PHI_HCS},
+        particles={"inertia_factor": k},
+        initial={"rows": n_side, "columns": n_side, "velocity": 1.0, "spin": 1.0 / math.sqrt(k)},
+        collisions={"restitution": e, "tangential_restitution": b},
+        engine={"v_min": 0.0},
+        run={"collisions": 1},
+    )
+    sim = Simulation(cfg)
+    n = sim.state.n
+    cells = max(1, n_side // 3)
+    s, ratio = [], []
+    while True:
+        st = sim.state
+        t_tr = _local_t_tr(st.positions, st.velocities, st.box, cells)
+        t_rot = float(np.mean(st.inertia * np.sum(st.spin**2, axis=1))) / 3.0
+        s.append(2.0 * sim.collisions / n)
+        ratio.append(t_rot / t_tr)
+        if s[-1] >= s_end:
+            break
+        sim.run(collisions=n // 4)
+    return np.array(s), np.array(ratio), n
+
+
+def check_sphere_hcs_ratio(
+    e: float, b: float, k: float, quick: bool = True, window: tuple[float, float] = (16.0, 30.0)
+) -> CheckResult:
+    """Rough inelastic spheres cool with the ratio ``T_rot / T_tr`` of the 3D
+    two-temperature theory: measured over ``window`` of collisions per sphere (by then
+    within 2 % of the homogeneous-cooling asymptote), from equipartition, in replicas,
+    against the theory's ratio over the same window from the same start
+    (:func:`granflow.theory.rough_sphere_temperatures_vs_collisions`, which counts
+    collisions, so density and g2 drop out). ``T_tr`` is taken about the local mean
+    velocity (:func:`_local_t_tr`). Allowance 3 % for the mean-field theory, which
+    neglects velocity-spin correlations (Brilliantov, Poeschel, Kranz & Zippelius, Phys.
+    Rev. Lett. 98, 128001 (2007)), as for disks
+    (:func:`granflow.validate.cooling.check_rough_hcs_ratio`). Measured here (N = 1000,
+    6 replicas): the simulated ratio lies 2-3.5 % (k = 2/5) and 1.5 % (k = 2/3) below
+    the theory at every stage of the cooling."""
+    from .. import theory
+    from ._core import t_factor
+
+    t0 = _time.perf_counter()
+    n_side, reps = (10, 6) if quick else (16, 6)
+    vals, refs = [], []
+    n = 0
+    for seed in range(1, reps + 1):
+        s, r, n = _cooling_run(e, b, k, n_side, window[1] + 0.5, seed)
+        m = (s >= window[0]) & (s <= window[1])
+        vals.append(float(np.mean(r[m])))
+        ttr, trot = theory.rough_sphere_temperatures_vs_collisions(s[m], 1.0, r[0], e, b, k)
+        refs.append(float(np.mean(trot / ttr)))
+    ref = float(np.mean(refs))
+    v = float(np.mean(vals))
+    se = float(np.std(vals, ddof=1) / math.sqrt(len(vals)))
+    asym = float(theory.rough_sphere_hcs_ratio(e, b, k))
+    return compare(
+        f"HCS3d T_rot/T_tr (e={e:g} b={b:g} k={k:.3g})",
+        f"T_rot/T_tr of spheres, s in [{window[0]:g},{window[1]:g}]",
+        v,
+        se,
+        ref,
+        HZ3,
+        allowance=0.03 * ref,
+        n_particles=n,
+        why="3% mean field",
+        note=f"phi={PHI_HCS}, {reps} replicas; HCS asymptote {asym:.4f}",
+        k_sigma=t_factor(reps - 1),
+        size_sensitive=True,
+        group="spheres",
+        seconds=_time.perf_counter() - t0,
+    )
