@@ -342,3 +342,85 @@ def test_a_run_of_spheres_refuses_the_2d_measurement_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match="GSD trajectory"):
         runner.execute(_chute3d(), tmp_path / "t", measure=False, trajectory=0.5)
     assert not (tmp_path / "m").exists() or not any((tmp_path / "m").iterdir())
+
+
+def _lists_config(phi=0.3, lists=True, **engine):
+    return Config(
+        system={"kind": "box", "dimensions": 3, "solid_fraction": phi},
+        initial={"rows": 8, "columns": 8, "velocity": 1.0},
+        collisions={"restitution": 0.9, "tangential_restitution": 0.2},
+        engine={"v_min": 0.0, "neighbour_lists": lists, **engine},
+        run={"collisions": 1000},
+    )
+
+
+def test_neighbour_lists_and_cells_make_the_same_collisions():
+    """The same start, predicted from neighbour lists or from the 27 cells: the same
+    collisions in the same order at the same times (to round-off: particles are brought
+    up to date at list rebuilds instead of cell crossings)."""
+    logs = []
+    for lists in (True, False):
+        sim = Simulation(_lists_config(lists=lists))
+        assert core_uses_lists(sim) == lists
+        log = np.zeros((3000, R.N_LOG_3D))
+        from granflow.engine import core
+
+        core.advance(sim.state, sim.engine, log, math.inf, 3000, 2**62)
+        logs.append(log)
+    a, b = logs
+    # a pair's collision is popped from either particle's prediction (the earlier one,
+    # to round-off), so compare pairs, not who popped it
+    pairs_a = np.sort(a[:, [R.L_I, R.L_J]], axis=1)
+    pairs_b = np.sort(b[:, [R.L_I, R.L_J]], axis=1)
+    np.testing.assert_array_equal(pairs_a, pairs_b)
+    np.testing.assert_allclose(a[:, R.L_T], b[:, R.L_T], rtol=1e-9)
+    np.testing.assert_allclose(a[:, R.L_DE], b[:, R.L_DE], rtol=1e-6, atol=1e-12)
+
+
+def core_uses_lists(sim) -> bool:
+    from granflow.engine import core
+
+    return core.uses_lists(sim.engine.geom_i)
+
+
+def test_neighbour_lists_stay_symmetric_and_complete():
+    """After a run (and a re-ordering of the rows), every listed pair is listed both ways
+    with opposite images, every pair of centres closer than r_list is listed, and each
+    sphere is within the skin of its list's centre."""
+    from granflow.engine import core
+    from granflow.engine import loop as L
+
+    sim = Simulation(_lists_config(phi=0.35))
+    sim.run(collisions=20_000)
+    core.reorder(sim.state, sim.engine)
+    sim.run(collisions=5_000)
+    eng, st = sim.engine, sim.state
+    n = st.n
+    box = np.array(st.box)
+    entries = set()
+    for i in range(n):
+        for e in eng.nb[i, : eng.nb_n[i]]:
+            j, code = divmod(int(e), 27)
+            k = np.array([code % 3 - 1, (code // 3) % 3 - 1, code // 9 - 1])
+            entries.add((i, j, *k))
+    for i, j, *k in entries:
+        assert (j, i, *(-np.array(k))) in entries
+    c = eng.center
+    rl = float(eng.geom_f[L.G_RLIST])
+    d = c[None, :, :] - c[:, None, :]
+    img = -np.round(d / box)  # the image of j nearest to i
+    d = d + img * box
+    close = np.argwhere((np.sum(d * d, axis=2) <= rl * rl) & ~np.eye(n, dtype=bool))
+    for i, j in close:
+        assert (i, j, *img[i, j].astype(int)) in entries
+    x = st.positions
+    dx = x - c
+    dx -= np.round(dx / box) * box
+    assert np.max(np.linalg.norm(dx, axis=1)) <= float(eng.geom_f[L.G_SKIN]) * (1 + 1e-9)
+
+
+def test_a_full_neighbour_list_stops_the_run_and_says_what_to_change():
+    from granflow.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="engine.max_neighbours"):
+        Simulation(_lists_config(phi=0.45, max_neighbours=8, list_skin=1.0))

@@ -74,6 +74,9 @@ OMITTED_AT_DEFAULT: tuple[tuple[str, str, Any], ...] = (
     ("collisions", "pairs", []),
     ("initial", "arrangement", "mixed"),
     ("system", "dimensions", 2),
+    ("engine", "neighbour_lists", None),
+    ("engine", "list_skin", 0.25),
+    ("engine", "max_neighbours", 64),
 )
 #: Hex digits of :meth:`Config.run_key` (a sweep's run directory names).
 RUN_KEY_LENGTH = 16
@@ -404,6 +407,23 @@ class EngineConfig(_Section):
         "particles in memory by cell (Z-order; the first is at the start), so that "
         "neighbours stay side by side and a long run of a large system keeps its speed "
         "(rows change; State.tag keeps each particle's id); 0: never",
+    )
+    neighbour_lists: bool | None = Field(
+        None,
+        description="3D: predict collisions from neighbour lists instead of the 27 cells "
+        "around a sphere (faster at liquid densities); default: on for spheres, except in "
+        "a Lees-Edwards shear; 2D always uses the cell grid",
+    )
+    list_skin: float = Field(
+        0.25,
+        gt=0,
+        le=2,
+        description="3D neighbour lists: how far s a sphere may move from where its list "
+        "was built before it is rebuilt (R; under gravity, s / sqrt(3) along each axis); "
+        "centres within 2 R + 2 s are neighbours",
+    )
+    max_neighbours: int = Field(
+        64, ge=8, le=1024, description="3D neighbour lists: room in each sphere's list"
     )
     sort_min_particles: int = Field(
         10_000,
@@ -793,6 +813,13 @@ class Config(_Section):
         return self.initial.rows * self.initial.columns * self.layers
 
     @property
+    def list_skin(self) -> float | None:
+        """The neighbour lists' skin h (R) if the engine uses lists, else None."""
+        e = self.engine
+        on = e.neighbour_lists if e.neighbour_lists is not None else self.dim == 3
+        return e.list_skin if on and self.dim == 3 and self.system.kind != "shear" else None
+
+    @property
     def period_z(self) -> float | None:
         """The period along z (3D), in R; None in 2D."""
         s = self.system
@@ -806,6 +833,16 @@ class Config(_Section):
 
     def _check_dimensions(self) -> None:
         s = self.system
+        if self.dim == 2 and self.engine.neighbour_lists:
+            raise ValueError(
+                "engine.neighbour_lists = true is for spheres (system.dimensions = 3); disks "
+                "use the cell grid"
+            )
+        if self.dim == 3 and self.engine.neighbour_lists and s.kind == "shear":
+            raise ValueError(
+                "engine.neighbour_lists = true: not with Lees-Edwards images (kind = "
+                "'shear'), whose offsets slide; leave it unset or false"
+            )
         if self.dim == 2:
             for name, v in (("system.width", s.width), ("initial.layers", self.initial.layers)):
                 if v is not None:

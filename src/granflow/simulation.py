@@ -226,10 +226,13 @@ class Simulation:
             e.debug,
             e.v_min,
             e.grid_update,
+            self.config.list_skin,
         )
         c = self.config.collisions
         pair = pair_table(c, [sp.name for sp in self.config.species] or None)
-        self.engine = core.EngineArrays.allocate(self.state.n, gf, gi, walls, pair)
+        self.engine = core.EngineArrays.allocate(
+            self.state.n, gf, gi, walls, pair, e.max_neighbours
+        )
         core.place(self.state, self.engine)
         core.initialize(self.state, self.engine)
         ov = core.max_overlap(self.state, self.engine)
@@ -411,6 +414,8 @@ class Simulation:
                     f"{tol:g} R + {self.overlap_allowed() - tol:.3e} R of round-off at the "
                     "run's scales (see Simulation.overlap_allowed)"
                 )
+            if code == L.STOP_LIST_FULL:
+                core.raise_list_full(eng)
             if code == L.STOP_STALLED or (
                 code == L.STOP_EVENTS
                 and st.time == t_before

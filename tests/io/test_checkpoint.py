@@ -162,6 +162,22 @@ def test_checkpoint_without_particle_ids_resumes(tmp_path):
     _same_sim(a, b)
 
 
+def test_checkpoint_written_before_neighbour_lists_resumes(tmp_path):
+    """Files written before the 3D neighbour lists have no engine/center, nb, nb_n; a 2D
+    run has none to restore (its arrays are empty) and goes on bit for bit."""
+    a = Simulation(CFG)
+    a.run(collisions=3_000)
+    p = save_checkpoint(tmp_path / "c.h5", a)
+    with h5py.File(p, "a") as f:
+        for k in ("center", "nb", "nb_n"):
+            del f[f"engine/{k}"]
+        f.attrs[C.DIGEST] = C._digest(f)  # what such a file's digest was
+    b = read_checkpoint(p).simulation(CFG)
+    a.run(collisions=4_000)
+    b.run(collisions=4_000)
+    _same_sim(a, b)
+
+
 def test_version_1_checkpoint_with_a_heap_resumes(tmp_path):
     """A version-1 file held the event queue as a heap (engine/heap, engine/where); it is
     read, its tournament tree rebuilt from engine/ev_time, and the run goes on exactly as

@@ -87,13 +87,27 @@ class Boundary:
         debug: bool,
         v_min: float = 0.0,
         regrid: int = 0,
+        skin: float | None = None,
     ):
-        """Return ``(geom_f, geom_i, walls)`` for the event loop."""
+        """Return ``(geom_f, geom_i, walls)`` for the event loop.
+
+        ``skin``: in 3D, predict from neighbour lists whose particles may move this far
+        (R) from their lists' centres (``engine/loop.py``, "neighbour lists"); the cells
+        are then at least ``2 max_radius + 2 skin``. Not with
+        Lees-Edwards images, nor where the box is under three cells across (then the
+        cell grid predicts, as in 2D)."""
         d = 2.0 * max_radius
-        w = max(d, cell_size or d)
+        three = self.lz is not None
+        r_list = d + 2.0 * skin if skin else 0.0
+        lists = self.lz is not None and bool(skin) and self.shear_velocity == 0.0
+        if lists and self.lz is not None:
+            w = max(r_list, cell_size or r_list)
+            cells = [self.lx / w, self.lz / w] + ([self.ly / w] if self.periodic_y else [])
+            lists = min(cells) >= 3.0
+        if not lists:
+            w = max(d, cell_size or d)
         nx = max(1, int(math.floor(self.lx / w)))
         ny = max(1, int(math.floor(self.ly / w)))
-        three = self.lz is not None
         gf = np.zeros(L.N_GEOM_F_3D if three else L.N_GEOM_F)
         gi = np.zeros(L.N_GEOM_I_3D if three else L.N_GEOM_I, dtype=np.int64)
         gf[L.G_LX] = self.lx
@@ -105,6 +119,11 @@ class Boundary:
             gf[L.G_GZ] = self.gravity[2] if len(self.gravity) == 3 else 0.0
             gf[L.G_WZ] = self.lz / nz
             gi[L.G_NZ] = nz
+            if lists:
+                gi[L.G_LISTS] = 1
+                gf[L.G_SKIN] = float(skin or 0.0)
+                gf[L.G_RLIST] = r_list
+                regrid = 0  # no cell crossings to save: the grid holds the lists' centres
         gf[L.G_Y0] = self.y0
         gf[L.G_WX] = self.lx / nx
         gf[L.G_WY] = self.ly / ny

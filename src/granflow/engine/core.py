@@ -51,10 +51,20 @@ class EngineArrays:
     queue_i: np.ndarray
     counters: np.ndarray
     diag: np.ndarray
+    #: neighbour lists (3D, ``geom_i[G_LISTS]``; empty otherwise): each particle's list
+    #: centre, its neighbours with their image offsets (``27 j + image code``) and how
+    #: many it has (``engine/loop.py``, "neighbour lists")
+    center: np.ndarray
+    nb: np.ndarray
+    nb_n: np.ndarray
 
     @classmethod
-    def allocate(cls, n: int, geom_f, geom_i, walls, pair_params) -> EngineArrays:
+    def allocate(
+        cls, n: int, geom_f, geom_i, walls, pair_params, max_neighbours: int = 64
+    ) -> EngineArrays:
         dim = dimension_of(geom_i)
+        listed = uses_lists(geom_i)
+        m = n if listed else 0
         ncell = int(geom_i[L.G_NX] * geom_i[L.G_NY]) * (int(geom_i[L.G_NZ]) if dim == 3 else 1)
         i64 = np.int64
         i32 = np.int32
@@ -80,6 +90,9 @@ class EngineArrays:
             queue_i=np.zeros(queue_size(n + 1), i32),
             counters=np.zeros(L.N_COUNTERS, i64),
             diag=np.full(L.N_DIAG, -np.inf),
+            center=np.zeros((m, dim)),
+            nb=np.full((m, max_neighbours if listed else 0), -1, i32),
+            nb_n=np.zeros(m, i32),
         )
 
     def as_dict(self) -> dict[str, np.ndarray]:
@@ -89,6 +102,11 @@ class EngineArrays:
 def dimension_of(geom_i: np.ndarray) -> int:
     """The dimension a compiled geometry is for: 3 if it has cell layers along z."""
     return 3 if len(geom_i) == L.N_GEOM_I_3D else 2
+
+
+def uses_lists(geom_i: np.ndarray) -> bool:
+    """Whether a compiled geometry predicts from neighbour lists (3D only)."""
+    return dimension_of(geom_i) == 3 and bool(geom_i[L.G_LISTS])
 
 
 def gravity_of(eng: EngineArrays) -> tuple[float, ...]:
@@ -130,8 +148,39 @@ def initialize(state, eng: EngineArrays) -> None:
         eng.geom_i,
         gravity_of(eng),
     )
+    if uses_lists(eng.geom_i):
+        ok = L.build_lists(
+            state.time,
+            state.pos,
+            state.vel,
+            state.tref,
+            state.wrap,
+            eng.cell,
+            eng.head,
+            eng.nxt,
+            eng.prv,
+            eng.center,
+            eng.nb,
+            eng.nb_n,
+            eng.geom_f,
+            eng.geom_i,
+            gravity_of(eng),
+        )
+        if not ok:
+            raise_list_full(eng)
     _call_loop(state, eng, _NO_LOG, state.time, 0, 0, True)
     L.start_queue(state.time, eng.ev_time, eng.queue_t, eng.queue_i, eng.geom_f, eng.geom_i)
+
+
+def raise_list_full(eng: EngineArrays) -> None:
+    """A neighbour list had no room: say so, and what to change."""
+    from ..errors import SimulationError
+
+    raise SimulationError(
+        f"a neighbour list is full ({eng.nb.shape[1]} neighbours, engine.max_neighbours): "
+        "the spheres are packed closer than it allows; raise engine.max_neighbours or "
+        "lower engine.list_skin"
+    )
 
 
 #: The log passed when none is kept (``log.shape[0] == 0``: the loop writes no record).
@@ -226,6 +275,35 @@ def _spread_bits(v: np.ndarray) -> np.ndarray:
     return x
 
 
+def z_order_3d(cx: np.ndarray, cy: np.ndarray, cz: np.ndarray) -> np.ndarray:
+    """Morton keys of cells ``(cx, cy, cz)`` (below 2^21 each): their bits interleaved,
+    so that every aligned 2^k x 2^k x 2^k block of cells is one run of keys.
+
+    >>> z_order_3d(np.array([0, 1, 0, 0, 1]), np.array([0, 0, 1, 0, 1]),
+    ...            np.array([0, 0, 0, 1, 1])).tolist()
+    [0, 1, 2, 4, 7]
+    """
+    return (
+        _spread_bits_3(cx)
+        | (_spread_bits_3(cy) << np.uint64(1))
+        | (_spread_bits_3(cz) << np.uint64(2))
+    )
+
+
+def _spread_bits_3(v: np.ndarray) -> np.ndarray:
+    """``v``'s low 21 bits moved to every third bit position (bit k to bit 3k)."""
+    x = np.asarray(v).astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, mask in (
+        (32, 0x1F00000000FFFF),
+        (16, 0x1F0000FF0000FF),
+        (8, 0x100F00F00F00F00F),
+        (4, 0x10C30C30C30C30C3),
+        (2, 0x1249249249249249),
+    ):
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
 def reorder(state, eng: EngineArrays) -> np.ndarray:
     """Re-order the particles in memory by cell, in Z-order (:func:`z_order`), stable;
     returns ``order``: new row ``k`` is old row ``order[k]``.
@@ -244,9 +322,10 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     nx = int(eng.geom_i[L.G_NX])
     ny = int(eng.geom_i[L.G_NY])
     cyz = eng.cell // nx
-    key = z_order(eng.cell % nx, cyz % ny)
-    if dimension_of(eng.geom_i) == 3:  # layer by layer along z, Z-order within a layer
-        key = key + ((cyz // ny).astype(np.uint64) << np.uint64(40))
+    if dimension_of(eng.geom_i) == 3:
+        key = z_order_3d(eng.cell % nx, cyz % ny, cyz // ny)
+    else:
+        key = z_order(eng.cell % nx, cyz)
     order = np.argsort(key, kind="stable")
     new_row = np.empty(n, np.int64)
     new_row[order] = np.arange(n)
@@ -256,6 +335,13 @@ def reorder(state, eng: EngineArrays) -> np.ndarray:
     for name in _ENGINE_ROWS:
         a = getattr(eng, name)
         a[...] = a[order]
+    if uses_lists(eng.geom_i):
+        for name in ("center", "nb", "nb_n"):
+            a = getattr(eng, name)
+            a[...] = a[order]
+        listed = np.arange(eng.nb.shape[1])[None, :] < eng.nb_n[:, None]
+        e = eng.nb[listed].astype(np.int64)
+        eng.nb[listed] = 27 * new_row[e // 27] + e % 27
     eng.ev_time[:n] = eng.ev_time[:n][order]
     best = eng.pr_partner >= 0
     eng.pr_partner[best] = new_row[eng.pr_partner[best]]

@@ -47,6 +47,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from ..collisions import pair_collision, wall_collision
 from .memory import prefetch
@@ -90,6 +91,8 @@ from .vec import (
 )
 from .walls import W_B, W_CLOSURE, W_E, W_MU, W_U, W_Y, contact_time, normal_y, overlap
 
+_NO_NRT = {"_nrt": False}  # as the kernels that call the overloads below
+
 _COMPILED_DEPS = "d9288751f62b5531"  # numba cache key: tests/cache_keys.py
 
 INF = math.inf
@@ -99,6 +102,7 @@ EV_NONE = 0
 EV_PAIR = 1
 EV_WALL = 2
 EV_CELL = 3
+EV_LIST = 4  # neighbour lists (3D): the particle leaves the cube about its list's centre
 
 # what one pass of the loop re-predicts (advance)
 SWEEP_EVENT = 0  # the particles of the event just processed
@@ -125,7 +129,9 @@ N_GEOM_F = 14
 G_LZ = 14
 G_GZ = 15
 G_WZ = 16
-N_GEOM_F_3D = 17
+G_SKIN = 17  # neighbour lists: how far s a particle may move from its list's centre (R)
+G_RLIST = 18  # neighbour lists: centres closer than this are neighbours (2 R_max + 2 s)
+N_GEOM_F_3D = 19
 # geometry, integer parameters (geom_i)
 G_NX = 0
 G_NY = 1
@@ -134,7 +140,8 @@ G_DEBUG = 3
 G_REGRID = 4  # collisions between updates of the grid velocity (0: never)
 N_GEOM_I = 5
 G_NZ = 5  # 3D: cell layers along z
-N_GEOM_I_3D = 6
+G_LISTS = 6  # 3D: 1 if the loop predicts from neighbour lists (the grid holds list centres)
+N_GEOM_I_3D = 7
 
 YMODE_OPEN = 0
 YMODE_PERIODIC = 1  # periodic in y; sliding (Lees-Edwards) if geom_f[G_LE_U] != 0
@@ -168,7 +175,9 @@ PREFETCH_MIN = 10_000
 #: collision log is full, an overlap passed ``engine.overlap_tolerance`` (debug mode: the
 #: caller decides with the round-off allowance whether it breaks the invariant), or 10^5 events
 #: happened at one instant (time stalled).
+#: ... or a neighbour list had no room for a neighbour (``engine.max_neighbours``).
 STOP_TIME, STOP_COLLISIONS, STOP_EVENTS, STOP_LOG_FULL, STOP_OVERLAP, STOP_STALLED = range(6)
+STOP_LIST_FULL = 6
 
 # diagnostics (diag)
 D_MAX_OVERLAP = 0
@@ -775,6 +784,356 @@ def start_queue(t, ev_time, qt, qi, geom_f, geom_i):
     queue_build(ev_time, qt, qi)
 
 
+# ----------------------------------------------------------------- neighbour lists (3D)
+# Spheres at liquid densities have ~27 particles in the 3x3x3 cells a prediction scans;
+# a neighbour list holds the ~10 that matter. Each particle i has a list centre c_i (its
+# position when the list was built) and may move up to s from it (a ball; under gravity
+# the cube inscribed in it, whose exits are quadratic); leaving is an event (EV_LIST) that
+# rebuilds its list. Two particles can touch before either leaves only if their centres
+# are closer than r_list = 2 R_max + 2 s, so i's list holds every j with |c_j - c_i| <=
+# r_list, and
+# the lists are symmetric (a rebuild takes i out of its old neighbours' lists and puts it
+# into its new ones'). The cell grid holds the centres (cells >= r_list), which move only
+# at rebuilds, so there are no cell crossings. A pair that becomes listed at j's rebuild
+# is in j's prediction, made right then: every pair's contact stays covered by the
+# prediction of one of its two particles, as with cell crossings. A particle's wrap changes
+# only at its own rebuilds, which renew every entry it is in, so an entry stores the plain
+# image offset (each axis -1, 0 or +1): ``nb[i, q] = 27 j + (kx+1) + 3 (ky+1) + 9 (kz+1)``,
+# four bytes. Not with Lees-Edwards images (their offsets slide).
+
+
+@njit(**KERNEL)
+def _list_remove(i, j, nb, nb_n):
+    """Take ``i`` out of ``j``'s neighbour list (swap with the last entry)."""
+    k = nb_n[j]
+    for q in range(k):
+        if nb[j, q] // 27 == i:
+            last = k - 1
+            nb[j, q] = nb[j, last]
+            nb_n[j] = last
+            return
+
+
+@njit(**KERNEL)
+def _list_add(i, j, code, nb, nb_n):
+    """Append entry ``27 j + code`` to ``i``'s neighbour list; False if it is full."""
+    q = nb_n[i]
+    if q >= nb.shape[1]:
+        return False
+    nb[i, q] = 27 * j + code
+    nb_n[i] = q + 1
+    return True
+
+
+@njit(**KERNEL)
+def _list_build_3d(
+    i, t, pos, vel, tref, wrap, cell, head, nxt, prv, center, nb, nb_n, geom_f, geom_i, g
+):
+    """Rebuild particle ``i``'s neighbour list at time ``t`` (it leaves its cube, or the
+    run starts): bring it to ``t``, wrap it into the box, make its position the list's
+    centre, move it to the centre's cell and list every centre within ``r_list``, in both
+    directions. Returns False if a list overflowed."""
+    _advance_particle(i, t, pos, vel, tref, g)
+    lx = geom_f[G_LX]
+    ly = geom_f[G_LY]
+    lz = geom_f[G_LZ]
+    periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
+    k = math.floor(pos[i, 0] / lx)
+    if k != 0:
+        pos[i, 0] -= k * lx
+        wrap[i, 0] += k
+    k = math.floor(pos[i, 2] / lz)
+    if k != 0:
+        pos[i, 2] -= k * lz
+        wrap[i, 2] += k
+    if periodic_y:
+        k = math.floor((pos[i, 1] - geom_f[G_Y0]) / ly)
+        if k != 0:
+            pos[i, 1] -= k * ly
+            wrap[i, 1] += k
+    for q in range(nb_n[i]):
+        _list_remove(i, nb[i, q] // 27, nb, nb_n)
+    nb_n[i] = 0
+    for a in range(3):
+        center[i, a] = pos[i, a]
+    ci = (pos[i, 0], pos[i, 1], pos[i, 2])
+    c = _cell_of(ci[0], ci, geom_f, geom_i)
+    if c != cell[i]:
+        _cell_remove(i, cell, head, nxt, prv)
+        _cell_insert(i, c, cell, head, nxt, prv)
+    nx = geom_i[G_NX]
+    ny = geom_i[G_NY]
+    nz = geom_i[G_NZ]
+    cx, cy, cz = cell_coords(c, nx, ny, g)
+    rl2 = geom_f[G_RLIST] ** 2
+    ok = True
+    for dcz in range(-1, 2):
+        ncz, izc = _wrap_column(cz + dcz, nz)
+        for dcy in range(-1, 2):
+            ncy, iy, inside = _wrap_row(cy + dcy, ny, periodic_y)
+            if not inside:
+                continue
+            for dcx in range(-1, 2):
+                ncx, ixc = _wrap_column(cx + dcx, nx)
+                sx = ixc * lx
+                sy = iy * ly
+                sz = izc * lz
+                j = head[(ncz * ny + ncy) * nx + ncx]
+                while j >= 0:
+                    if j != i:
+                        dx = center[j, 0] + sx - ci[0]
+                        dy = center[j, 1] + sy - ci[1]
+                        dz = center[j, 2] + sz - ci[2]
+                        if dx * dx + dy * dy + dz * dz <= rl2:
+                            code = (ixc + 1) + 3 * (iy + 1) + 9 * (izc + 1)
+                            ok &= _list_add(i, j, code, nb, nb_n)
+                            ok &= _list_add(j, i, 26 - code, nb, nb_n)
+                    j = nxt[j]
+    return ok
+
+
+@njit(**KERNEL)
+def build_lists(t, pos, vel, tref, wrap, cell, head, nxt, prv, center, nb, nb_n, geom_f, geom_i, g):
+    """Build every particle's neighbour list at time ``t`` (start-up, after
+    :func:`place_cells`). Returns False if a list overflowed."""
+    n = pos.shape[0]
+    for i in range(n):
+        nb_n[i] = 0
+        for a in range(3):
+            center[i, a] = pos[i, a]
+    ok = True
+    for i in range(n):
+        ok &= _list_build_3d(
+            i,
+            t,
+            pos,
+            vel,
+            tref,
+            wrap,
+            cell,
+            head,
+            nxt,
+            prv,
+            center,
+            nb,
+            nb_n,
+            geom_f,
+            geom_i,
+            g,
+        )
+    return ok
+
+
+def _list_build(
+    i, t, pos, vel, tref, wrap, cell, head, nxt, prv, center, nb, nb_n, geom_f, geom_i, g
+):
+    """:func:`_list_build_3d` in 3D; never called in 2D (a no-op there)."""
+
+
+@overload(_list_build, jit_options=_NO_NRT)
+def _list_build_ov(
+    i, t, pos, vel, tref, wrap, cell, head, nxt, prv, center, nb, nb_n, geom_f, geom_i, g
+):
+    if g.count == 3:
+        return _list_build_3d.py_func
+
+    def nothing(
+        i, t, pos, vel, tref, wrap, cell, head, nxt, prv, center, nb, nb_n, geom_f, geom_i, g
+    ):
+        return True
+
+    return nothing
+
+
+@njit(cache=True)
+def _predict_listed_3d(
+    i,
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    center,
+    nb,
+    nb_n,
+    geom_f,
+    walls,
+    sigma_uni,
+    g,
+):
+    """Predict particle ``i``'s next event from its neighbour list: the earliest contact
+    with a listed neighbour, a wall, or leaving its cube (EV_LIST)."""
+    lx = geom_f[G_LX]
+    ly = geom_f[G_LY]
+    lz = geom_f[G_LZ]
+    xi, vi = _state_at(i, t, pos, vel, tref, g)
+    ri = radius[i]
+    best = INF
+    bj = -1
+    b0 = 0
+    b1 = 0
+    b2 = 0
+    w0 = wrap[i, 0]
+    w1 = wrap[i, 1]
+    w2 = wrap[i, 2]
+    for q in range(nb_n[i]):
+        e = nb[i, q]
+        j = e // 27
+        code = e - 27 * j
+        kz = code // 9 - 1
+        ky = (code // 3) % 3 - 1
+        kx = code % 3 - 1
+        xj, vj = _state_at(j, t, pos, vel, tref, g)
+        sig = sigma_uni if sigma_uni > 0.0 else ri + radius[j]
+        tt = pair_time(sub(add(xj, (kx * lx, ky * ly, kz * lz)), xi), sub(vj, vi), sig)
+        if tt < best:
+            best = tt
+            bj = j
+            b0 = kx - wrap[j, 0] + w0  # the invariant form of pr_img
+            b1 = ky - wrap[j, 1] + w1
+            b2 = kz - wrap[j, 2] + w2
+    tbest = t + best
+    pr_time[i] = tbest
+    pr_partner[i] = bj
+    pr_pcount[i] = count[bj] if bj >= 0 else 0
+    pr_img[i, 0] = b0
+    pr_img[i, 1] = b1
+    pr_img[i, 2] = b2
+    kind = EV_PAIR if bj >= 0 else EV_NONE
+    partner = bj
+    for w in range(walls.shape[0]):
+        tw = contact_time(walls, w, xi[1], vi[1], g[1], ri)
+        if t + tw < tbest:
+            tbest = t + tw
+            kind = EV_WALL
+            partner = w
+    s_skin = geom_f[G_SKIN]
+    d = (xi[0] - center[i, 0], xi[1] - center[i, 1], xi[2] - center[i, 2])
+    if g[0] == 0.0 and g[1] == 0.0 and g[2] == 0.0:
+        # straight flight: leaves the ball |x - c| <= s at the root of |d + v t|^2 = s^2
+        a = dot(vi, vi)
+        b = dot(d, vi)
+        c = dot(d, d) - s_skin * s_skin
+        if a > 0.0:
+            if c >= 0.0:
+                tc = 0.0 if b >= 0.0 else INF  # on the sphere (round-off): out if moving out
+                if b < 0.0:  # moving in: leaves on the far side
+                    tc = (-b + math.sqrt(max(b * b - a * c, 0.0))) / a
+            else:
+                tc = (-b + math.sqrt(b * b - a * c)) / a
+            if t + tc < tbest:
+                tbest = t + tc
+                kind = EV_LIST
+                partner = 0
+    else:  # under gravity: the cube inscribed in that ball (an exit per axis, quadratic)
+        h = s_skin / math.sqrt(3.0)
+        for ax in range(3):
+            x = d[0] if ax == 0 else (d[1] if ax == 1 else d[2])
+            v = vi[0] if ax == 0 else (vi[1] if ax == 1 else vi[2])
+            ga = g[0] if ax == 0 else (g[1] if ax == 1 else g[2])
+            tc = min(exit_upper(h - x, v, ga), exit_lower(x + h, v, ga))
+            if t + tc < tbest:
+                tbest = t + tc
+                kind = EV_LIST
+                partner = 0
+    ev_time[i] = tbest
+    ev_kind[i] = kind
+    ev_partner[i] = partner
+
+
+def _predict_listed(
+    i,
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    center,
+    nb,
+    nb_n,
+    geom_f,
+    walls,
+    sigma_uni,
+    g,
+):
+    """:func:`_predict_listed_3d` in 3D; never called in 2D (a no-op there)."""
+
+
+@overload(_predict_listed, inline="always", jit_options=_NO_NRT)
+def _predict_listed_ov(
+    i,
+    t,
+    pos,
+    vel,
+    radius,
+    tref,
+    wrap,
+    count,
+    ev_time,
+    ev_kind,
+    ev_partner,
+    pr_time,
+    pr_partner,
+    pr_pcount,
+    pr_img,
+    center,
+    nb,
+    nb_n,
+    geom_f,
+    walls,
+    sigma_uni,
+    g,
+):
+    if g.count == 2:
+
+        def nothing(
+            i,
+            t,
+            pos,
+            vel,
+            radius,
+            tref,
+            wrap,
+            count,
+            ev_time,
+            ev_kind,
+            ev_partner,
+            pr_time,
+            pr_partner,
+            pr_pcount,
+            pr_img,
+            center,
+            nb,
+            nb_n,
+            geom_f,
+            walls,
+            sigma_uni,
+            g,
+        ):
+            return None
+
+        return nothing
+    return _predict_listed_3d.py_func
+
+
 #: Debug mode allows an overlap of ``engine.overlap_tolerance`` plus this many units of
 #: double-precision round-off at the run's scales (:func:`roundoff_allowance`).
 ROUNDOFF_ULPS = 16.0
@@ -902,6 +1261,9 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
         queue_i,
         counters,
         diag,
+        center,
+        nb,
+        nb_n,
     ) = arrays  # the order of granflow.engine.core.LOOP_FIELDS
 
     g = pick(geom_f, G_GX, G_GY, G_GZ, origin(spin))  # gravity; its length is the dimension
@@ -929,6 +1291,7 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
     nx = geom_i[G_NX]
     ny = geom_i[G_NY]
     nz = _z_layers(geom_i, g)
+    lists = len(g) == 3 and geom_i[G_LISTS] != 0  # neighbour lists (3D; folded away in 2D)
     debug = geom_i[G_DEBUG] != 0
     log_cap = log.shape[0]
     n_coll = 0
@@ -1146,6 +1509,28 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                         log[k, L_RZ] = 0.0
                         log[k, L_ZI] = pos[i, 2]
                     counters[C_LOG] = k + 1
+            elif lists and kind == EV_LIST:  # left its cube: a new list about where it is
+                ok = _list_build(
+                    i,
+                    te,
+                    pos,
+                    vel,
+                    tref,
+                    wrap,
+                    cell,
+                    head,
+                    nxt,
+                    prv,
+                    center,
+                    nb,
+                    nb_n,
+                    geom_f,
+                    geom_i,
+                    g,
+                )
+                counters[C_CELL] += 1
+                if not ok:
+                    return STOP_LIST_FULL
             else:  # EV_CELL
                 d = ev_partner[i]
                 cx, cy, cz = cell_coords(cell[i], nx, ny, g)
@@ -1210,32 +1595,58 @@ def advance(arrays, log, t_stop, max_collisions, max_events, ahead, predict_all)
                         continue
                 else:
                     pr_partner[k] = -1
-            _predict(
-                k,
-                te,
-                pos,
-                vel,
-                radius,
-                tref,
-                cell,
-                head,
-                nxt,
-                wrap,
-                count,
-                ev_time,
-                ev_kind,
-                ev_partner,
-                pr_time,
-                pr_partner,
-                pr_pcount,
-                pr_img,
-                geom_f,
-                geom_i,
-                walls,
-                cr,
-                sigma_uni,
-                g,
-            )
+            if lists:
+                _predict_listed(
+                    k,
+                    te,
+                    pos,
+                    vel,
+                    radius,
+                    tref,
+                    wrap,
+                    count,
+                    ev_time,
+                    ev_kind,
+                    ev_partner,
+                    pr_time,
+                    pr_partner,
+                    pr_pcount,
+                    pr_img,
+                    center,
+                    nb,
+                    nb_n,
+                    geom_f,
+                    walls,
+                    sigma_uni,
+                    g,
+                )
+            else:
+                _predict(
+                    k,
+                    te,
+                    pos,
+                    vel,
+                    radius,
+                    tref,
+                    cell,
+                    head,
+                    nxt,
+                    wrap,
+                    count,
+                    ev_time,
+                    ev_kind,
+                    ev_partner,
+                    pr_time,
+                    pr_partner,
+                    pr_pcount,
+                    pr_img,
+                    geom_f,
+                    geom_i,
+                    walls,
+                    cr,
+                    sigma_uni,
+                    g,
+                )
             if sweep != SWEEP_ALL:  # at start-up the caller builds the queue afterwards
                 queue_update(ev_time, queue_t, queue_i, k)
         if sweep == SWEEP_ALL:

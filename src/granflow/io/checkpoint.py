@@ -118,6 +118,9 @@ DIGEST = "digest"
 #: ``engine/ev_time``, and its layout may change between versions (a file written before
 #: the leaves held groups of eight keys has a larger tree)
 REBUILT = ("queue_t", "queue_i")
+#: engine arrays an older file may lack: the neighbour lists, which no run used before
+#: they existed (they are empty then)
+OPTIONAL_ENGINE = ("center", "nb", "nb_n")
 #: The checkpoint's file name in a run directory (:data:`granflow.io.rundir.CHECKPOINT`).
 CHECKPOINT_NAME = CHECKPOINT
 STATE_FIELDS = (
@@ -408,6 +411,8 @@ class Checkpoint:
         eng = sim.engine.as_dict()
         if same:
             for name, arr in eng.items():
+                if name in OPTIONAL_ENGINE and name not in self.engine and arr.size == 0:
+                    continue  # an older file: no neighbour lists, and none here
                 if name not in REBUILT:
                     self._copy_into(f"engine.{name}", arr, self.engine.get(name))
             core.rebuild_queue(sim.engine)
@@ -752,7 +757,7 @@ def _read(f, p: Path, version: int) -> Checkpoint:
     missing = [
         fl
         for fl in core.EngineArrays.__dataclass_fields__
-        if fl not in engine and fl not in REBUILT
+        if fl not in engine and fl not in REBUILT and fl not in OPTIONAL_ENGINE
     ]
     if missing:
         raise CheckpointError(f"{p}: engine arrays missing: {', '.join(missing)}")

@@ -79,7 +79,7 @@ from ..state import State
 from ..triggers import Periodic
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "a6e0cf868c76738f"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "05e020d5bdebf7e8"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",

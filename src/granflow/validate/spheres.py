@@ -2,20 +2,23 @@
 
 A periodic cube of ``n_side^3`` smooth elastic spheres (radius 1, mass 1) at volume fraction
 phi, started on a simple cubic lattice, equilibrated, then measured in time bins. Two routes
-to the compressibility factor ``Z = PV / (N kT)``, both compared with Carnahan & Starling
-(1969, J. Chem. Phys. 51:635, Eq. 10), ``Z = (1 + phi + phi^2 - phi^3) / (1 - phi)^3``:
+to the compressibility factor ``Z = PV / (N kT)``:
 
 * the collision virial, ``Z = 1 + sum_coll r_ij . P_ij / (3 N kT dt)``;
 * the collision rate, ``Z = 1 + 4 phi chi`` with ``chi = omega / omega_B`` the ratio of the
   collision frequency per sphere to Boltzmann's ``omega_B = 4 n sigma^2 sqrt(pi kT / m)``
   (Enskog; exact for equilibrium hard spheres given the contact value chi).
 
-The allowance is Carnahan-Starling's own accuracy plus a 1/N finite-size term (a
-microcanonical box, as for the disks of :mod:`granflow.validate.elastic`): CS agrees with
-simulations to about 0.1 % up to phi = 0.3 and lies below them as freezing (phi = 0.494) is
-approached, so 0.2 % is allowed up to phi = 0.3 and 1 % at phi = 0.45. The more accurate
-Kolafa, Labik & Malijevsky (2004) equation, which the issue names, is not used: its
-coefficients were not in a source readable here, and granflow does not guess a formula.
+The references: up to phi = 0.3 the virial series through B_10
+(:func:`virial_series_Z`, coefficients of Clisby & McCoy 2006), whose truncation there is
+below 0.05 %; at phi = 0.45, where that series no longer converges usefully (its tenth term
+alone is 1 % of Z), Carnahan & Starling (1969, J. Chem. Phys. 51:635, Eq. 10) with a 1 %
+allowance: it lies 0.13 % and 0.23 % below the series at phi = 0.2 and 0.3, increasingly so
+with density. The allowance adds 2/N for the finite size (a microcanonical box of N
+spheres at zero momentum: kT counts 3(N - 1) degrees of freedom, and the ensembles differ
+at O(1/N)). The more accurate equation of Kolafa, Labik & Malijevsky (2004), which the issue
+names, is not used: its coefficients were not in a source readable here, and granflow does
+not guess a formula.
 """
 
 from __future__ import annotations
@@ -34,6 +37,33 @@ PHI_EOS = (0.2, 0.3, 0.45)
 CS = "Carnahan & Starling 1969"
 
 
+#: ``B_k / B_2^(k-1)`` of hard spheres for k = 3..10: Clisby & McCoy, J. Stat. Phys. 122, 15
+#: (2006), Table 1 (B_3 and B_4 exact; B_5 .. B_10 by Monte Carlo, errors in the last digit).
+VIRIAL_B = (0.625, 0.2869495, 0.110252, 0.03888198, 0.01302354, 0.0041832, 0.0013094, 0.0004035)
+VIRIAL = "virial series to B10, Clisby & McCoy 2006"
+
+
+def virial_series_Z(phi):
+    """Z of hard spheres from the virial series through B_10:
+    ``1 + sum_k (B_k / B_2^(k-1)) (4 phi)^(k-1)`` (``B_2 rho = 4 phi``).
+
+    >>> round(virial_series_Z(0.2), 5), round(virial_series_Z(0.3), 5)
+    (2.40938, 3.98281)
+    """
+    x = 4.0 * phi
+    return 1.0 + x + sum(b * x ** (k + 2) for k, b in enumerate(VIRIAL_B))
+
+
+def _reference(phi: float, n: int) -> tuple[float, float, str, str]:
+    """``(Z, allowance, source, why)`` at volume fraction phi, for N spheres."""
+    if phi <= 0.3:
+        last = VIRIAL_B[-1] * (4.0 * phi) ** 9
+        z = virial_series_Z(phi)
+        return z, last + 2.0 / n * z, VIRIAL, "the series' last term + 2/N finite size"
+    z = carnahan_starling_Z(phi)
+    return z, (0.01 + 2.0 / n) * z, CS, "1% CS accuracy + 2/N finite size"
+
+
 def carnahan_starling_Z(phi):
     """Compressibility factor of the hard-sphere fluid, Carnahan & Starling (1969), Eq. 10.
 
@@ -41,10 +71,6 @@ def carnahan_starling_Z(phi):
     3.9738
     """
     return (1.0 + phi + phi**2 - phi**3) / (1.0 - phi) ** 3
-
-
-def _allowance(phi: float, n: int) -> float:
-    return (0.002 if phi <= 0.3 else 0.01) + 1.0 / n
 
 
 @dataclass(frozen=True)
@@ -125,9 +151,10 @@ def _sizes(quick: bool) -> tuple[int, float, float]:
 
 
 def check_sphere_compressibility(phi: float, quick: bool = True) -> CheckResult:
-    """Z(phi) of elastic smooth hard spheres from the collision virial vs Carnahan-Starling."""
+    """Z(phi) of elastic smooth hard spheres from the collision virial vs the virial
+    series (phi <= 0.3) or Carnahan-Starling."""
     r = sphere_run(float(phi), *_sizes(quick))
-    ref = float(carnahan_starling_Z(phi))
+    ref, allow, src, why = _reference(phi, r.n)
     z = float(r.z_bins.mean())
     return compare(
         f"Z3d(phi={phi:g})",
@@ -135,10 +162,10 @@ def check_sphere_compressibility(phi: float, quick: bool = True) -> CheckResult:
         z,
         blocking_stderr(r.z_bins),
         ref,
-        CS,
-        allowance=_allowance(phi, r.n) * ref,
+        src,
+        allowance=allow,
         n_particles=r.n,
-        why=f"{_allowance(phi, r.n) - 1 / r.n:.1%} CS accuracy + 1/N finite size",
+        why=why,
         note=f"e=1 b=-1, {2 * r.collisions / r.n:.0f} collisions per sphere in all",
         size_sensitive=True,
         group="spheres",
@@ -148,9 +175,9 @@ def check_sphere_compressibility(phi: float, quick: bool = True) -> CheckResult:
 
 def check_sphere_collision_rate(phi: float, quick: bool = True) -> CheckResult:
     """Z(phi) of elastic spheres from the collision rate, ``1 + 4 phi omega / omega_B``,
-    vs Carnahan-Starling."""
+    vs the same references as :func:`check_sphere_compressibility`."""
     r = sphere_run(float(phi), *_sizes(quick))
-    ref = float(carnahan_starling_Z(phi))
+    ref, allow, src, why = _reference(phi, r.n)
     zc = 1.0 + 4.0 * phi * r.omega_bins / r.omega_b
     return compare(
         f"Z3d-rate(phi={phi:g})",
@@ -158,10 +185,10 @@ def check_sphere_collision_rate(phi: float, quick: bool = True) -> CheckResult:
         float(zc.mean()),
         blocking_stderr(zc),
         ref,
-        CS,
-        allowance=_allowance(phi, r.n) * ref,
+        src,
+        allowance=allow,
         n_particles=r.n,
-        why=f"{_allowance(phi, r.n) - 1 / r.n:.1%} CS accuracy + 1/N finite size",
+        why=why,
         size_sensitive=True,
         group="spheres",
         seconds=0.0,
