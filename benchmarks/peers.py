@@ -40,11 +40,12 @@ GRANFLOW = r"""
 import json, sys, time
 from granflow import Config, Simulation
 k, phi, warm, meas = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+lists = {"auto": None, "lists": True, "cells": False}[sys.argv[5]]
 cfg = Config(
     system={"kind": "box", "dimensions": 3, "solid_fraction": phi},
     initial={"rows": k, "columns": k, "velocity": 1.0, "spin": 0.0},
     collisions={"restitution": 1.0, "tangential_restitution": -1.0},
-    engine={"v_min": 0.0},
+    engine={"v_min": 0.0, "neighbour_lists": lists},
 )
 sim = Simulation(cfg)
 n = sim.state.n
@@ -100,11 +101,13 @@ def run_edmd(binary: Path, cpu: int | None) -> dict:
     return {"collisions": c, "seconds": cpu_s, "rate": c / cpu_s}
 
 
-def run_granflow(src: Path | None, k: int, warm: float, meas: float, cpu: int | None) -> dict:
+def run_granflow(
+    src: Path | None, k: int, warm: float, meas: float, cpu: int | None, predict: str = "auto"
+) -> dict:
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = str(src)
-    cmd = [sys.executable, "-c", GRANFLOW, str(k), str(PHI), str(warm), str(meas)]
+    cmd = [sys.executable, "-c", GRANFLOW, str(k), str(PHI), str(warm), str(meas), predict]
     if cpu is not None:
         cmd = ["taskset", "-c", str(cpu), *cmd]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
@@ -121,14 +124,20 @@ def main() -> None:
     ap.add_argument("--measure", type=float, default=40.0, help="granflow: collisions/sphere")
     ap.add_argument("--pairs", type=int, default=3)
     ap.add_argument("--cpu", type=int, default=None, help="pin to this core (taskset)")
+    ap.add_argument(
+        "--predict",
+        choices=("auto", "lists", "cells"),
+        default="auto",
+        help="granflow: neighbour lists, the cell grid, or its default",
+    )
     a = ap.parse_args()
     k = round(a.n ** (1 / 3))
     with tempfile.TemporaryDirectory() as tmp:
         binary = build_edmd(a.edmd, a.n, PHI, a.maxtime, Path(tmp))
-        run_granflow(a.src, 6, 1.0, 1.0, a.cpu)  # compile (or load) granflow's kernels first
+        run_granflow(a.src, 6, 1.0, 1.0, a.cpu, a.predict)  # compile (or load) first
         rates: dict[str, list[float]] = {"granflow": [], "EDMD": []}
         for p in range(a.pairs):
-            g = run_granflow(a.src, k, a.warmup, a.measure, a.cpu)
+            g = run_granflow(a.src, k, a.warmup, a.measure, a.cpu, a.predict)
             e = run_edmd(binary, a.cpu)
             rates["granflow"].append(g["rate"])
             rates["EDMD"].append(e["rate"])

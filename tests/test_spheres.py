@@ -307,22 +307,28 @@ def test_spheres_default_to_a_solid_spheres_inertia_and_disks_keep_theirs():
     assert c3.n_particles == 10 * 4 * 4
 
 
-def _chute3d(**output):
+def _chute3d(lists=False, **output):
     return Config(
-        system={"dimensions": 3, "angle": 25.0, "length": 10.0, "width": 6.0},
-        initial={"rows": 4, "columns": 4, "layers": 2},
+        system={"dimensions": 3, "angle": 25.0, "length": 10.0, "width": 8.0},
+        initial={"rows": 4, "columns": 4, "layers": 3},
         collisions={"restitution": 0.8, "tangential_restitution": 0.3, "friction": 0.5},
+        engine={"neighbour_lists": lists},
         run={"collisions": 20_000},
         output={"checkpoint_time": 0.5, "trajectory_interval": None, **output},
     )
 
 
-def test_a_3d_chute_crashed_and_resumed_ends_as_the_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("lists", [False, True], ids=["cells", "lists"])
+def test_a_3d_chute_crashed_and_resumed_ends_as_the_uninterrupted_run(tmp_path, lists):
+    """Under gravity, on a rough wall, with the cell grid or with neighbour lists (whose
+    cube exits under gravity and rebuilds must resume exactly too)."""
     from granflow import runner
+    from granflow.engine import core
     from granflow.io.checkpoint import read_checkpoint
     from tests.conftest import Bomb, assert_same_checkpoint
 
-    cfg = _chute3d()
+    cfg = _chute3d(lists)
+    assert core.uses_lists(Simulation(cfg).engine.geom_i) == lists
     ref = runner.execute(cfg, tmp_path / "ref", observers=[Bomb()], measure=False)
     with pytest.raises(RuntimeError, match="boom"):
         runner.execute(cfg, tmp_path / "a", observers=[Bomb(at=1.7)], measure=False)

@@ -78,6 +78,10 @@ OMITTED_AT_DEFAULT: tuple[tuple[str, str, Any], ...] = (
     ("engine", "list_skin", 0.25),
     ("engine", "max_neighbours", 64),
 )
+#: 3D runs of fewer spheres than this predict from neighbour lists unless
+#: ``engine.neighbour_lists`` says otherwise: +20 % at 2000-4000 spheres, level at 10^4,
+#: level or slower at 10^5 (``docs/performance.md``).
+LISTS_BELOW = 10_000
 #: Hex digits of :meth:`Config.run_key` (a sweep's run directory names).
 RUN_KEY_LENGTH = 16
 
@@ -411,8 +415,9 @@ class EngineConfig(_Section):
     neighbour_lists: bool | None = Field(
         None,
         description="3D: predict collisions from neighbour lists instead of the 27 cells "
-        "around a sphere (faster at liquid densities); default: on for spheres, except in "
-        "a Lees-Edwards shear; 2D always uses the cell grid",
+        "around a sphere (~20 % faster for a few thousand spheres, level at 10^4 and "
+        "beyond: docs/performance.md); default: on for fewer than 10,000 spheres, except "
+        "in a Lees-Edwards shear; 2D always uses the cell grid",
     )
     list_skin: float = Field(
         0.25,
@@ -816,8 +821,11 @@ class Config(_Section):
     def list_skin(self) -> float | None:
         """The neighbour lists' skin h (R) if the engine uses lists, else None."""
         e = self.engine
-        on = e.neighbour_lists if e.neighbour_lists is not None else self.dim == 3
-        return e.list_skin if on and self.dim == 3 and self.system.kind != "shear" else None
+        on = e.neighbour_lists
+        if on is None:  # where lists were measured to help (docs/performance.md)
+            on = self.n_particles < LISTS_BELOW
+        on = on and self.dim == 3 and self.system.kind != "shear"
+        return e.list_skin if on else None
 
     @property
     def period_z(self) -> float | None:
