@@ -132,6 +132,19 @@ class RoughDiskCoefficients(NamedTuple):
     C: float
 
 
+def _rough_closure(e, beta, q):
+    """``(e, eta, q)`` checked: ``eta = q (1 + beta) / (2 (1 + q))``, the tangential
+    closure's share of the slip, the same for disks and spheres."""
+    e = _check_e(e)
+    beta = np.asarray(beta, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if np.any(beta < -1.0) or np.any(beta > 1.0):
+        raise ValueError("tangential restitution beta must be in [-1, 1]")
+    if np.any(q <= 0.0):
+        raise ValueError("reduced moment of inertia q must be positive")
+    return e, q * (1.0 + beta) / (2.0 * (1.0 + q)), q
+
+
 def rough_disk_coefficients(e, beta, q=0.5):
     """Coefficients of the two-temperature cooling equations of rough disks in 2D.
 
@@ -171,14 +184,7 @@ def rough_disk_coefficients(e, beta, q=0.5):
     >>> [round(float(v), 6) for v in c]
     [0.166667, 0.229444, 0.027778, 0.111111]
     """
-    e = _check_e(e)
-    beta = np.asarray(beta, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if np.any(beta < -1.0) or np.any(beta > 1.0):
-        raise ValueError("tangential restitution beta must be in [-1, 1]")
-    if np.any(q <= 0.0):
-        raise ValueError("reduced moment of inertia q must be positive")
-    eta = q * (1.0 + beta) / (2.0 * (1.0 + q))
+    e, eta, q = _rough_closure(e, beta, q)
     A = (1.0 - e**2) / 4.0 + eta * (1.0 - eta) / 2.0
     B = eta**2 / (2.0 * q)
     C = eta / (2.0 * q) * (1.0 - eta / q)
@@ -352,14 +358,7 @@ def rough_sphere_coefficients(e, beta, q=0.4):
     >>> [round(float(v), 6) for v in rough_sphere_coefficients(0.8, 0.0, 0.4)]
     [0.142857, 0.212449, 0.05102, 0.229592]
     """
-    e = _check_e(e)
-    beta = np.asarray(beta, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if np.any(beta < -1.0) or np.any(beta > 1.0):
-        raise ValueError("tangential restitution beta must be in [-1, 1]")
-    if np.any(q <= 0.0):
-        raise ValueError("reduced moment of inertia q must be positive")
-    eta = q * (1.0 + beta) / (2.0 * (1.0 + q))
+    e, eta, q = _rough_closure(e, beta, q)
     A = (1.0 - e**2) / 4.0 + eta * (1.0 - eta)
     B = eta**2 / q
     C = eta / q * (1.0 - eta / q)
