@@ -430,3 +430,18 @@ def test_a_full_neighbour_list_stops_the_run_and_says_what_to_change():
 
     with pytest.raises(SimulationError, match="engine.max_neighbours"):
         Simulation(_lists_config(phi=0.45, max_neighbours=8, list_skin=1.0))
+
+
+def test_the_2d_measurement_and_trajectories_refuse_spheres_from_python_too(tmp_path):
+    """Attached by hand (not through the runner), they refuse rather than write a 2D
+    projection of a 3D run."""
+    from granflow.errors import TrajectoryError
+    from granflow.io.trajectory import GSDTrajectory, XYZTrajectory
+    from granflow.measure import attach_standard
+
+    sim = Simulation(_box())
+    with pytest.raises(ConfigError, match="disks only"):
+        attach_standard(sim)
+    for writer in (GSDTrajectory, XYZTrajectory):
+        with pytest.raises(TrajectoryError, match="spheres"):
+            sim.attach(writer(tmp_path / f"t.{writer.__name__}", 0.5))

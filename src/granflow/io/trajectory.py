@@ -155,7 +155,15 @@ class _TrajectoryWriter(Observer):
     def write_frame(self, sim: Simulation) -> None:
         raise NotImplementedError
 
+    def _refuse_3d(self, sim: Simulation) -> None:
+        if sim.state.dim != 2:
+            raise TrajectoryError(
+                f"{self.path}: trajectories of spheres (system.dimensions = 3) are not "
+                "written yet: the frames would be a 2D projection"
+            )
+
     def fire(self, sim: Simulation) -> None:
+        self._refuse_3d(sim)
         self.write_frame(sim)
 
     def consume(self, sim: Simulation, records: np.ndarray) -> None:  # pragma: no cover
@@ -181,6 +189,7 @@ class GSDTrajectory(_TrajectoryWriter):
 
     # -- observer --------------------------------------------------------------------
     def attach(self, sim: Simulation) -> None:
+        self._refuse_3d(sim)
         import gsd.hoomd
 
         _, _, h0, _ = _geometry(sim)
@@ -316,6 +325,7 @@ class XYZTrajectory(_TrajectoryWriter):
     start, unless ``append``). See the module docstring for the format."""
 
     def attach(self, sim: Simulation) -> None:
+        self._refuse_3d(sim)
         try:
             self._file = open(self.path, "a" if self.append else "w")  # noqa: SIM115
         except OSError as err:

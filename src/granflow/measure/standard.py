@@ -362,6 +362,13 @@ class StandardMeasurement:
     """Profiles, stress, steady state and errors of one run; see the module docstring."""
 
     def __init__(self, sim, config=None) -> None:
+        if sim.state.dim != 2:
+            from ..errors import ConfigError
+
+            raise ConfigError(
+                "system.dimensions = 3: the standard measurement (depth profiles, stress, "
+                "steady state) is for disks only for now"
+            )
         self.sim = sim
         self.config = config if config is not None else sim.config
         mc = self.config.measure
