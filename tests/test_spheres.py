@@ -19,6 +19,7 @@ from granflow.collisions import (
     pair_collision,
     wall_collision,
 )
+from granflow.engine import core
 from granflow.engine import records as R
 from granflow.errors import ConfigError
 from granflow.state import State
@@ -242,36 +243,13 @@ def test_a_sphere_dropped_on_a_wall_bounces_back_at_e_times_its_speed():
     np.testing.assert_allclose(v, [0.0, 0.7 * t_fall, 0.0], atol=1e-12)
 
 
-def _virial_z(sim, collisions):
-    """Z = PV / (N T) from the collision virial (and from the collision rate), elastic
-    spheres of mass 1 and radius 1 in a cubic box."""
-    log = np.zeros((collisions, R.N_LOG_3D))
-    from granflow.engine import core
-
-    t0 = sim.state.time
-    code = core.advance(sim.state, sim.engine, log, math.inf, collisions, 2**62)
-    assert code in (2, 1, 3)
-    n = sim.state.n
-    dt = sim.state.time - t0
-    kt = sim.state.kinetic_energy()[0] / (1.5 * n)
-    vir = np.sum(
-        log[:, R.L_RX] * log[:, R.L_PX]
-        + log[:, R.L_RY] * log[:, R.L_PY]
-        + log[:, R.L_RZ] * log[:, R.L_PZ]
-    )
-    return 1.0 + vir / (3.0 * n * kt * dt), dt, kt
-
-
-def carnahan_starling(phi):
-    """Carnahan & Starling (1969), J. Chem. Phys. 51:635, Eq. (10)."""
-    return (1 + phi + phi**2 - phi**3) / (1 - phi) ** 3
-
-
 def test_the_pressure_of_elastic_spheres_at_low_density_is_carnahan_starling():
-    sim = Simulation(_box(phi=0.1))
-    sim.run(collisions=50_000)
-    z, _, _ = _virial_z(sim, 300_000)
-    assert z == pytest.approx(carnahan_starling(0.1), rel=0.01)
+    """Z by the collision virial (granflow.validate.spheres.sphere_run) of 512 spheres
+    at phi = 0.1, against Carnahan & Starling's closed form."""
+    from granflow.validate import spheres as S
+
+    r = S.sphere_run(0.1, 8, 200.0, 1200.0)
+    assert float(r.z_bins.mean()) == pytest.approx(S.carnahan_starling_Z(0.1), rel=0.01)
 
 
 def test_a_3d_config_refuses_what_it_cannot_do_yet_and_names_the_field():
@@ -323,7 +301,6 @@ def test_a_3d_chute_crashed_and_resumed_ends_as_the_uninterrupted_run(tmp_path, 
     """Under gravity, on a rough wall, with the cell grid or with neighbour lists (whose
     cube exits under gravity and rebuilds must resume exactly too)."""
     from granflow import runner
-    from granflow.engine import core
     from granflow.io.checkpoint import read_checkpoint
     from tests.conftest import Bomb, assert_same_checkpoint
 
@@ -367,10 +344,8 @@ def test_neighbour_lists_and_cells_make_the_same_collisions():
     logs = []
     for lists in (True, False):
         sim = Simulation(_lists_config(lists=lists))
-        assert core_uses_lists(sim) == lists
+        assert core.uses_lists(sim.engine.geom_i) == lists
         log = np.zeros((3000, R.N_LOG_3D))
-        from granflow.engine import core
-
         core.advance(sim.state, sim.engine, log, math.inf, 3000, 2**62)
         logs.append(log)
     a, b = logs
@@ -383,17 +358,10 @@ def test_neighbour_lists_and_cells_make_the_same_collisions():
     np.testing.assert_allclose(a[:, R.L_DE], b[:, R.L_DE], rtol=1e-6, atol=1e-12)
 
 
-def core_uses_lists(sim) -> bool:
-    from granflow.engine import core
-
-    return core.uses_lists(sim.engine.geom_i)
-
-
 def test_neighbour_lists_stay_symmetric_and_complete():
     """After a run (and a re-ordering of the rows), every listed pair is listed both ways
     with opposite images, every pair of centres closer than r_list is listed, and each
     sphere is within the skin of its list's centre."""
-    from granflow.engine import core
     from granflow.engine import loop as L
 
     sim = Simulation(_lists_config(phi=0.35))

@@ -261,18 +261,40 @@ def z_order(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
     return _spread_bits(cx) | (_spread_bits(cy) << np.uint64(1))
 
 
-def _spread_bits(v: np.ndarray) -> np.ndarray:
-    """``v``'s bits moved to the even bit positions (bit k to bit 2k), as uint64."""
+def _spread(v: np.ndarray, steps) -> np.ndarray:
+    """``v`` as uint64 with its bits moved apart by the (shift, mask) ``steps``."""
     x = np.asarray(v).astype(np.uint64)
-    for shift, mask in (
-        (16, 0x0000FFFF0000FFFF),
-        (8, 0x00FF00FF00FF00FF),
-        (4, 0x0F0F0F0F0F0F0F0F),
-        (2, 0x3333333333333333),
-        (1, 0x5555555555555555),
-    ):
+    for shift, mask in steps:
         x = (x | (x << np.uint64(shift))) & np.uint64(mask)
     return x
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """``v``'s bits moved to the even bit positions (bit k to bit 2k), as uint64."""
+    return _spread(
+        v,
+        (
+            (16, 0x0000FFFF0000FFFF),
+            (8, 0x00FF00FF00FF00FF),
+            (4, 0x0F0F0F0F0F0F0F0F),
+            (2, 0x3333333333333333),
+            (1, 0x5555555555555555),
+        ),
+    )
+
+
+def _spread_bits_3(v: np.ndarray) -> np.ndarray:
+    """``v``'s low 21 bits moved to every third bit position (bit k to bit 3k)."""
+    return _spread(
+        np.asarray(v).astype(np.uint64) & np.uint64(0x1FFFFF),
+        (
+            (32, 0x1F00000000FFFF),
+            (16, 0x1F0000FF0000FF),
+            (8, 0x100F00F00F00F00F),
+            (4, 0x10C30C30C30C30C3),
+            (2, 0x1249249249249249),
+        ),
+    )
 
 
 def z_order_3d(cx: np.ndarray, cy: np.ndarray, cz: np.ndarray) -> np.ndarray:
@@ -288,20 +310,6 @@ def z_order_3d(cx: np.ndarray, cy: np.ndarray, cz: np.ndarray) -> np.ndarray:
         | (_spread_bits_3(cy) << np.uint64(1))
         | (_spread_bits_3(cz) << np.uint64(2))
     )
-
-
-def _spread_bits_3(v: np.ndarray) -> np.ndarray:
-    """``v``'s low 21 bits moved to every third bit position (bit k to bit 3k)."""
-    x = np.asarray(v).astype(np.uint64) & np.uint64(0x1FFFFF)
-    for shift, mask in (
-        (32, 0x1F00000000FFFF),
-        (16, 0x1F0000FF0000FF),
-        (8, 0x100F00F00F00F00F),
-        (4, 0x10C30C30C30C30C3),
-        (2, 0x1249249249249249),
-    ):
-        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
-    return x
 
 
 def reorder(state, eng: EngineArrays) -> np.ndarray:

@@ -748,6 +748,17 @@ def _next_epoch(t, geom_f):
 
 
 @njit(**KERNEL)
+def _wrap_axis(i, a, x0, period, pos, wrap):
+    """Wrap particle ``i``'s coordinate ``a`` into ``[x0, x0 + period)``, counting the
+    periods in ``wrap``; returns how many it moved by."""
+    k = math.floor((pos[i, a] - x0) / period)
+    if k != 0:
+        pos[i, a] -= k * period
+        wrap[i, a] += k
+    return k
+
+
+@njit(**KERNEL)
 def place_cells(t, pos, vel, tref, cell, head, nxt, prv, wrap, geom_f, geom_i, g):
     """Bring every particle to time ``t``, wrap it into the grid's primary period (x in
     [x0, x0 + Lx), x0 the grid's origin at ``t``; z in [0, Lz) in 3D) and rebuild the cell
@@ -767,11 +778,7 @@ def place_cells(t, pos, vel, tref, cell, head, nxt, prv, wrap, geom_f, geom_i, g
             wrap[i, 0] += k
             xg -= k * lx
         if len(g) == 3:
-            lz = geom_f[G_LZ]
-            k = math.floor(pos[i, 2] / lz)
-            if k != 0:
-                pos[i, 2] -= k * lz
-                wrap[i, 2] += k
+            _wrap_axis(i, 2, 0.0, geom_f[G_LZ], pos, wrap)
         _cell_insert(i, _cell_of(xg, row(pos, i, g), geom_f, geom_i), cell, head, nxt, prv)
 
 
@@ -838,19 +845,10 @@ def _list_build_3d(
     ly = geom_f[G_LY]
     lz = geom_f[G_LZ]
     periodic_y = geom_i[G_YMODE] == YMODE_PERIODIC
-    k = math.floor(pos[i, 0] / lx)
-    if k != 0:
-        pos[i, 0] -= k * lx
-        wrap[i, 0] += k
-    k = math.floor(pos[i, 2] / lz)
-    if k != 0:
-        pos[i, 2] -= k * lz
-        wrap[i, 2] += k
+    _wrap_axis(i, 0, 0.0, lx, pos, wrap)
+    _wrap_axis(i, 2, 0.0, lz, pos, wrap)
     if periodic_y:
-        k = math.floor((pos[i, 1] - geom_f[G_Y0]) / ly)
-        if k != 0:
-            pos[i, 1] -= k * ly
-            wrap[i, 1] += k
+        _wrap_axis(i, 1, geom_f[G_Y0], ly, pos, wrap)
     for q in range(nb_n[i]):
         _list_remove(i, nb[i, q] // 27, nb, nb_n)
     nb_n[i] = 0
@@ -1024,12 +1022,9 @@ def _predict_listed_3d(
         b = dot(d, vi)
         c = dot(d, d) - s_skin * s_skin
         if a > 0.0:
-            if c >= 0.0:
-                tc = 0.0 if b >= 0.0 else INF  # on the sphere (round-off): out if moving out
-                if b < 0.0:  # moving in: leaves on the far side
-                    tc = (-b + math.sqrt(max(b * b - a * c, 0.0))) / a
-            else:
-                tc = (-b + math.sqrt(b * b - a * c)) / a
+            # on or past the sphere by round-off (c >= 0): out now if moving out, else at
+            # the far side, like from inside
+            tc = 0.0 if c >= 0.0 and b >= 0.0 else (-b + math.sqrt(max(b * b - a * c, 0.0))) / a
             if t + tc < tbest:
                 tbest = t + tc
                 kind = EV_LIST

@@ -63,7 +63,7 @@ from .flight import free_flight
 from .strips import StripGrid, _disk_strips, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "445604a7a9e6fb82"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "b3794d9e1e4308e6"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["DepthProfile", "NotComputedError", "PROFILE_FIELDS"]
 

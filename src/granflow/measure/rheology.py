@@ -79,7 +79,7 @@ from ..state import State
 from ..triggers import Periodic
 from .statistics import Blocks, NotComputedError, jackknife
 
-_COMPILED_DEPS = "05e020d5bdebf7e8"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "102d35b54eb3d3b0"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "ChiPoints",

@@ -71,7 +71,7 @@ from .stress import STRESS_DISK, STRESS_FIELDS, StressProfile
 from .strips import PI, _disk_strips, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAverage
 
-_COMPILED_DEPS = "619e0327996560a0"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "6c80fce8da00abbc"  # numba cache key: tests/cache_keys.py
 
 __all__ = [
     "StandardMeasurement",

@@ -61,7 +61,7 @@ from ..simulation import Observer
 from .flight import free_flight
 from .uncertainty import BlockAverage
 
-_COMPILED_DEPS = "bb667bcd19f1800c"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "3296e8a0b408beb5"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["VERDICT_NOTES", "FlowSeries", "SteadyState", "Trend", "mser", "trend", "verdict_note"]
 

@@ -74,7 +74,7 @@ from .profiles import _duplicate, _field_properties, _max_height, _StripResults,
 from .strips import _F, _G, PI, StripGrid, _disk_strips, _I_point, _index, _strip_scratch, _wrap_y
 from .uncertainty import BlockAccumulator
 
-_COMPILED_DEPS = "e5e063309d77e4ba"  # numba cache key: tests/cache_keys.py
+_COMPILED_DEPS = "f07ee3fb9b3e8ab9"  # numba cache key: tests/cache_keys.py
 
 __all__ = ["STRESS_FIELDS", "StressProfile"]
 

@@ -272,12 +272,15 @@ def rough_disk_temperatures_vs_collisions(s, T_tr0, T_rot0, e, beta, q=0.5):
         raise ValueError("s must be >= 0")
     _, A, B, C = (float(v) for v in rough_disk_coefficients(e, beta, q))
     M = np.array([[-2.0 * A, 2.0 * B], [4.0 * B, -4.0 * C]])
+    return _linear_evolution(M, s_arr, T_tr0, T_rot0)
+
+
+def _linear_evolution(M, s_arr, T_tr0, T_rot0):
+    """``(T_tr, T_rot)(s) = expm(M s) (T_tr0, T_rot0)`` at every ``s`` of ``s_arr``."""
     y0 = np.array([T_tr0, T_rot0], dtype=float)
     flat = s_arr.ravel()
     out = np.array([expm(M * si) @ y0 for si in flat]).reshape(flat.shape + (2,))
-    T_tr = out[..., 0].reshape(s_arr.shape)
-    T_rot = out[..., 1].reshape(s_arr.shape)
-    return _out(T_tr), _out(T_rot)
+    return _out(out[..., 0].reshape(s_arr.shape)), _out(out[..., 1].reshape(s_arr.shape))
 
 
 def rough_disk_hcs_ratio(e, beta, q=0.5):
@@ -400,8 +403,4 @@ def rough_sphere_temperatures_vs_collisions(s, T_tr0, T_rot0, e, beta, q=0.4):
     if np.any(s_arr < 0.0):
         raise ValueError("s must be >= 0")
     _, A, B, C = (float(v) for v in rough_sphere_coefficients(e, beta, q))
-    M = (4.0 / 3.0) * np.array([[-A, B], [B, -C]])
-    y0 = np.array([T_tr0, T_rot0], dtype=float)
-    flat = s_arr.ravel()
-    out = np.array([expm(M * si) @ y0 for si in flat]).reshape(flat.shape + (2,))
-    return _out(out[..., 0].reshape(s_arr.shape)), _out(out[..., 1].reshape(s_arr.shape))
+    return _linear_evolution((4.0 / 3.0) * np.array([[-A, B], [B, -C]]), s_arr, T_tr0, T_rot0)
